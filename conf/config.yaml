@@ -1,0 +1,40 @@
+# stbphd run: the primary config. Shorthands (loss, mass, gamma, seed, trials) are
+# interpolated into the groups; override them on the command line, e.g.
+#   stbphd run filter=stb_phd loss=0.15 mass=5.74
+#   stbphd run -m loss=0.05,0.10,0.15 mass=5.25,5.42,5.74
+defaults:
+  - run_schema
+  - _self_
+  - meat: sim_cut
+  - dynamics: point_mass
+  - filter: stb_phd
+  - dropout: bernoulli
+  - sensor: ft_camera
+  - experiment: null
+
+loss: 0.05        # F/T data-loss rate, in [0, 1)
+mass: null        # kg; null = from the meat preset (the preset sets it, or its volume does)
+gamma: 0.7        # STB-PHD error-compensation weight (Table 2)
+seed: 0
+trials: 20
+T: 5.0            # s, tracking duration (Table 2)
+tau: 0.05         # s, sampling period (Table 2)
+progress: true    # rich progress bar over trials
+
+gripper:
+  lift_accel_cm_s2: 0.56          # with the 2 cm/s start: ~17 cm rise over 5 s (Table 3)
+  waypoints_cm: [[0.0, 0.0], [0.4, 0.9], [-0.2, 1.8], [-0.6, 1.9]]
+
+metrics:
+  ospa_c_cm: 5.0    # OSPA cut-off c; all *_pct metrics are percent of c
+  ospa_p: 2.0
+  atcd_window: 10   # steps (0.5 s at tau = 0.05 s)
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

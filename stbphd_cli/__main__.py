@@ -1,0 +1,3 @@
+from stbphd_cli.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,158 @@
+"""The `stbphd` console script.
+
+    stbphd run [HYDRA ARGS...]   run trials (a Hydra app: -m, --cfg job, --help, --info, -sc)
+    stbphd --version
+
+Before Hydra creates any run directory, `run` composes the config of every job of the
+sweep and checks its ranges (config.validate); any problem is one line on stderr and exit
+code 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from importlib import resources
+from pathlib import Path
+
+from stbphd_cli import __version__
+
+USAGE = """usage: stbphd <command> [args]
+
+commands:
+  run        run trials of a filter on simulated grasps (Hydra app; `stbphd run --help`)
+
+options:
+  --version  print the version and exit
+  -h, --help this message
+"""
+COMMANDS = ("run",)
+EXIT_USAGE = 2
+
+
+def config_dir() -> str:
+    """The Hydra config directory: the package's stbphd_cli.conf (the top-level conf/ of the
+    source tree, installed inside the wheel)."""
+    try:
+        path = Path(str(resources.files("stbphd_cli.conf")))
+        if (path / "config.yaml").is_file():
+            return str(path)
+    except ModuleNotFoundError:
+        pass
+    return str(Path(__file__).resolve().parent.parent / "conf")
+
+
+def fail(message: str) -> int:
+    print(f"stbphd: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _one_line(exc: BaseException) -> str:
+    """First meaningful line of an exception and of its cause, joined."""
+    parts = []
+    while exc is not None and len(parts) < 2:
+        text = " ".join(str(exc).split())
+        if text and text not in parts:
+            parts.append(text)
+        exc = exc.__cause__
+    return ": ".join(parts)
+
+
+def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
+    """The override lists of every job Hydra would launch (the basic sweeper's expansion of
+    hydra.sweeper.params and the command-line sweeps, in the same order)."""
+    from hydra import compose
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    parsed = parser.parse_overrides(overrides)
+    if not multirun:
+        return [overrides]
+    fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
+    base = compose("config", overrides=fixed, return_hydra_config=True)
+    params = base.hydra.sweeper.get("params") or {}
+    lines = [f"{k}={v}" for k, v in params.items()] + list(overrides)
+    return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
+
+
+def preflight(overrides: list[str], multirun: bool) -> str | None:
+    """Compose and validate every job; the first problem as one line, or None."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException, MissingConfigException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.config import validate
+
+    try:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            for job in job_overrides(overrides, multirun):
+                try:
+                    cfg = compose("config", overrides=job)
+                    errors = validate(cfg)
+                except MissingConfigException as e:
+                    group = os.path.dirname(e.missing_cfg_file or "")
+                    name = os.path.basename(e.missing_cfg_file or "")
+                    if group and e.options:
+                        return (f"{group}={name}: unknown option; available: "
+                                f"{', '.join(sorted(e.options))}")
+                    return _one_line(e)
+                if errors:
+                    where = f" (job {' '.join(job)})" if multirun else ""
+                    return "; ".join(errors) + where
+    except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
+        return _one_line(e)
+    return None
+
+
+def run(argv: list[str]) -> int:
+    import hydra
+    from hydra._internal.utils import get_args_parser
+
+    from stbphd_cli.config import register_configs
+    from stbphd_cli.run import task
+
+    register_configs()
+    try:
+        args = get_args_parser().parse_args(argv)
+    except SystemExit as e:  # argparse already printed its one-line usage error
+        return int(e.code or 0)
+    launches = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion)
+    if launches:
+        problem = preflight(args.overrides, args.multirun)
+        if problem:
+            return fail(problem)
+    sys.argv = [sys.argv[0], *argv]
+    app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
+    app()
+    return 0
+
+
+def complete(argv: list[str]) -> int:
+    """Shell completion callback: Hydra's script calls `stbphd -sc query=...` with the whole
+    line in COMP_LINE. Complete the subcommand, or strip it and let Hydra complete."""
+    words = os.environ.get("COMP_LINE", "").split()
+    if len(words) <= 1 or (len(words) == 2 and not os.environ.get("COMP_LINE", "").endswith(" ")):
+        prefix = words[1] if len(words) == 2 else ""
+        print(" ".join(c for c in (*COMMANDS, "--version") if c.startswith(prefix)))
+        return 0
+    if words[1] not in COMMANDS:
+        return 0
+    line = os.environ["COMP_LINE"]
+    os.environ["COMP_LINE"] = line.replace(f" {words[1]}", "", 1)
+    return run(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help"):
+        print(USAGE, end="")
+        return 0 if argv else EXIT_USAGE
+    if argv[0] == "--version":
+        print(f"stbphd {__version__}")
+        return 0
+    if argv[0] in ("-sc", "--shell-completion"):
+        return complete(argv)
+    if argv[0] == "run":
+        return run(argv[1:])
+    return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")

@@ -1,0 +1,193 @@
+"""Structured-config schema (Hydra ConfigStore) and the range checks of every run.
+
+Types are checked by OmegaConf when Hydra composes the config against these dataclasses;
+ranges are checked by `validate`, which the CLI runs for every job of a sweep before the
+first job starts (see cli.py). Units are in the field names where they are not SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from stbphd_cli.registry import DYNAMICS, FILTERS, load_plugins
+
+
+@dataclass
+class MeatSchema:
+    """A meat cut (paper Table 1). Give `mass` or `volume`; the other is rho0 times/over it.
+
+    If `mass` is set it wins and the volume is mass / rho0 (so `mass=5.74` on any preset
+    resizes the cut); otherwise mass = rho0 * volume.
+    """
+
+    name: str = "sim_cut"
+    mass: Optional[float] = None  # kg
+    volume: Optional[float] = None  # m^3
+    rho0: float = 975.0  # kg/m^3, mean density
+    aspect: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])  # box side ratios x:y:z
+    density_amplitude: float = 0.04  # std of delta_rho / rho0 (zero-sum perturbation)
+    density_modes: int = 6  # number of smooth random Fourier modes in delta_rho
+    E: float = 3.0e6  # Pa, Young's modulus
+    nu: float = 0.45  # Poisson's ratio
+    claws: int = 6
+    claw_angles_deg: Optional[List[float]] = None  # around the vertical axis; None = even
+    claw_jitter_deg: float = 12.0  # seeded asymmetry added to each claw angle
+    claw_height_frac: float = 0.6  # claw contact height as a fraction of the box height
+    initial_cog_cm: List[float] = field(default_factory=lambda: [24.97, 20.01, 7.49])
+    initial_speed_cm_s: float = 2.0  # initial lift speed
+
+
+@dataclass
+class SensorSchema:
+    """Force/torque sensor and CoG observation, both sampled every tau (paper Table 2)."""
+
+    name: str = "ft_camera"
+    force_std: float = 0.2  # N, white noise per axis on the F/T force
+    force_bias_std: float = 0.0  # N, per-trial constant bias per axis
+    torque_std: float = 0.01  # N m, white noise per axis on the F/T torque
+    obs_var_cm2: List[float] = field(default_factory=lambda: [3.0, 3.0, 1.0])  # R diagonal
+    outlier_rate: float = 0.0  # fraction of CoG observations with a gross error
+    outlier_std_cm: float = 5.0  # std of that gross error per axis
+    p_detect: float = 0.98  # probability a CoG observation is produced at an F/T step
+    clutter_rate: float = 0.0  # mean Poisson number of false CoG observations per step
+    workspace_cm: List[float] = field(default_factory=lambda: [0.0, 50.0, 0.0, 50.0, 0.0, 50.0])
+
+
+@dataclass
+class DropoutSchema:
+    """F/T data loss. A lost step loses the force sample and the CoG observation."""
+
+    name: str = "bernoulli"
+    rate: float = 0.05  # long-run fraction of lost steps
+    burst_len: float = 4.0  # mean burst length in steps (burst only)
+
+
+@dataclass
+class GripperSchema:
+    """Gripper motion plan: lift with constant vertical acceleration from the initial speed,
+    while the grasp centre follows a clamped cubic spline through lateral waypoints spaced
+    evenly in time over [0, T]."""
+
+    lift_accel_cm_s2: float = 0.56
+    waypoints_cm: List[List[float]] = field(
+        default_factory=lambda: [[0.0, 0.0], [0.4, 0.9], [-0.2, 1.8], [-0.6, 1.9]]
+    )
+
+
+@dataclass
+class MetricsSchema:
+    ospa_c_cm: float = 5.0  # OSPA cut-off c; percentages are of c
+    ospa_p: float = 2.0  # OSPA order p
+    atcd_window: int = 10  # ATCD interval (steps)
+
+
+@dataclass
+class RunSchema:
+    meat: MeatSchema = field(default_factory=MeatSchema)
+    dynamics: Any = None
+    filter: Any = None
+    dropout: DropoutSchema = field(default_factory=DropoutSchema)
+    sensor: SensorSchema = field(default_factory=SensorSchema)
+    gripper: GripperSchema = field(default_factory=GripperSchema)
+    metrics: MetricsSchema = field(default_factory=MetricsSchema)
+    # Shorthands interpolated into the groups.
+    loss: float = 0.05
+    mass: Optional[float] = None
+    gamma: float = 0.7
+    seed: int = 0
+    trials: int = 20
+    T: float = 5.0  # s, tracking duration
+    tau: float = 0.05  # s, sampling period
+    progress: bool = True
+
+
+def register_configs() -> None:
+    """Store the schemas: the top-level one and one per registered filter / backend."""
+    load_plugins()
+    cs = ConfigStore.instance()
+    cs.store(name="run_schema", node=RunSchema)
+    for name in FILTERS.names():
+        cs.store(group="schema/filter", name=name, node=FILTERS.get(name).Params)
+    for name in DYNAMICS.names():
+        cs.store(group="schema/dynamics", name=name, node=DYNAMICS.get(name).Params)
+
+
+# --- range checks -----------------------------------------------------------------------
+
+Check = tuple[str, Callable[[Any], bool], str]
+
+_pos = (lambda v: v > 0, "> 0")
+_nonneg = (lambda v: v >= 0, ">= 0")
+_unit = (lambda v: 0 <= v <= 1, "in [0, 1]")
+
+CHECKS: list[Check] = [
+    ("loss", lambda v: 0 <= v < 1, "in [0, 1)"),
+    ("mass", lambda v: v is None or v > 0, "> 0 (or null to derive it from the volume)"),
+    ("gamma", *_unit),
+    ("trials", lambda v: v >= 1, ">= 1"),
+    ("T", *_pos),
+    ("tau", *_pos),
+    ("meat.mass", lambda v: v is None or v > 0, "> 0 (or null)"),
+    ("meat.volume", lambda v: v is None or v > 0, "> 0 (or null)"),
+    ("meat.rho0", *_pos),
+    ("meat.E", *_pos),
+    ("meat.nu", lambda v: 0 < v < 0.5, "in (0, 0.5)"),
+    ("meat.claws", lambda v: v >= 1, ">= 1"),
+    ("meat.density_amplitude", lambda v: 0 <= v < 1, "in [0, 1)"),
+    ("meat.density_modes", lambda v: v >= 1, ">= 1"),
+    ("meat.claw_height_frac", lambda v: 0 < v < 1, "in (0, 1)"),
+    ("meat.initial_speed_cm_s", *_nonneg),
+    ("meat.aspect", lambda v: len(v) == 3 and all(x > 0 for x in v), "3 positive ratios"),
+    ("meat.initial_cog_cm", lambda v: len(v) == 3, "3 coordinates"),
+    ("sensor.force_std", *_nonneg),
+    ("sensor.force_bias_std", *_nonneg),
+    ("sensor.torque_std", *_nonneg),
+    ("sensor.obs_var_cm2", lambda v: len(v) == 3 and all(x > 0 for x in v), "3 variances > 0"),
+    ("sensor.outlier_rate", *_unit),
+    ("sensor.outlier_std_cm", *_nonneg),
+    ("sensor.p_detect", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("sensor.clutter_rate", *_nonneg),
+    (
+        "sensor.workspace_cm",
+        lambda v: len(v) == 6 and all(v[2 * i] < v[2 * i + 1] for i in range(3)),
+        "[x0, x1, y0, y1, z0, z1] with x0 < x1 etc.",
+    ),
+    ("dropout.rate", lambda v: 0 <= v < 1, "in [0, 1)"),
+    ("dropout.burst_len", lambda v: v >= 1, ">= 1 (steps)"),
+    ("gripper.waypoints_cm", lambda v: len(v) >= 2 and all(len(p) == 2 for p in v), ">= 2 [x, y] points"),
+    ("metrics.ospa_c_cm", *_pos),
+    ("metrics.ospa_p", lambda v: v >= 1, ">= 1"),
+    ("metrics.atcd_window", lambda v: v >= 1, ">= 1"),
+]
+
+
+def _get(cfg: DictConfig, key: str) -> Any:
+    return OmegaConf.select(cfg, key, throw_on_missing=True)
+
+
+def _fmt(v: Any) -> str:
+    return str(OmegaConf.to_container(v)) if OmegaConf.is_config(v) else repr(v)
+
+
+def validate(cfg: DictConfig) -> list[str]:
+    """Every range violation in a composed config, as 'key=value: allowed ...' lines."""
+    errors: list[str] = []
+    checks = list(CHECKS)
+    checks += [(f"filter.{k}", f, a) for k, f, a in FILTERS.get(cfg.filter.name).CHECKS]
+    checks += [(f"dynamics.{k}", f, a) for k, f, a in DYNAMICS.get(cfg.dynamics.name).CHECKS]
+    for key, ok, allowed in checks:
+        value = _get(cfg, key)
+        try:
+            good = bool(ok(value))
+            if isinstance(value, float) and not math.isfinite(value):
+                good = False
+        except TypeError:
+            good = False
+        if not good:
+            errors.append(f"{key}={_fmt(value)}: must be {allowed}")
+    return errors

@@ -1,0 +1,110 @@
+"""Point-mass CoG dynamics (paper Section 3.1).
+
+Because internal forces cancel in pairs, the CoG of any deforming body obeys
+M r_c'' = F_grasp + M g. Discretised as in the paper (exact for a force held over a step):
+    a_t     = (F_grasp(t) + M g) / M
+    v_{t+1} = v_t + tau a_t
+    r_{t+1} = r_t + tau v_t + tau^2 / 2 a_t
+The grasp force is that of compliant claws following the gripper plan, plus a smooth seeded
+asymmetric disturbance that stands in for mass redistribution in the soft cut:
+    F_grasp = M (a_p - g) + k (p + h - r) + c (v_p - v) + F_d(t),
+with h = r_c(0) - p(0) the hold offset, k = M (2 pi f)^2, c = 2 zeta sqrt(k M), and
+    F_d(t) = M |g| eps sum_j A_j (sin(2 pi f_j t + phi_j) - sin phi_j),  F_d(0) = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar, List
+
+import numpy as np
+
+from stbphd_cli.gripper import GripperPlan
+from stbphd_cli.meat import GRAVITY, MeatCut
+from stbphd_cli.registry import DYNAMICS
+
+
+@dataclass
+class PointMassParams:
+    name: str = "point_mass"
+    grip_freq_hz: float = 1.5  # natural frequency f of the claw compliance
+    grip_damping_ratio: float = 0.7  # zeta
+    disturbance_rel: float = 0.01  # eps: disturbance amplitude as a fraction of M |g|
+    disturbance_freq_hz: List[float] = field(default_factory=lambda: [0.1, 0.6])  # f_j range
+    disturbance_modes: int = 3
+    disturbance_vertical: float = 0.3  # vertical share of each A_j (mass redistribution is mostly lateral)
+
+
+@dataclass(frozen=True)
+class PointMassState:
+    """Step k: time t, CoG r (3,) and velocity v (3,); `force` (3,) and `torque` (3,) are the
+    claw wrench applied over the step that led here (zeros at k = 0), torque about the grasp
+    centre."""
+
+    k: int
+    t: float
+    r: np.ndarray
+    v: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+
+
+@DYNAMICS.register("point_mass")
+@dataclass(frozen=True)
+class PointMass:
+    Params: ClassVar[type] = PointMassParams
+    CHECKS: ClassVar[list] = [
+        ("grip_freq_hz", lambda v: v > 0, "> 0"),
+        ("grip_damping_ratio", lambda v: v >= 0, ">= 0"),
+        ("disturbance_rel", lambda v: v >= 0, ">= 0"),
+        ("disturbance_freq_hz", lambda v: len(v) == 2 and 0 < v[0] <= v[1], "[f_min, f_max] with 0 < f_min <= f_max"),
+        ("disturbance_modes", lambda v: v >= 0, ">= 0"),
+        ("disturbance_vertical", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    ]
+
+    meat: MeatCut
+    tau: float
+    k: float
+    c: float
+    hold: np.ndarray  # h (3,)
+    amp: np.ndarray  # (J, 3) disturbance amplitudes, N
+    freq: np.ndarray  # (J,) Hz
+    phase: np.ndarray  # (J,)
+
+    @classmethod
+    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
+              rng: np.random.Generator) -> "PointMass":
+        M = meat.mass
+        k = M * (2 * np.pi * params.grip_freq_hz) ** 2
+        c = 2 * params.grip_damping_ratio * np.sqrt(k * M)
+        J = int(params.disturbance_modes)
+        d = rng.normal(size=(J, 3))
+        d[:, 2] *= params.disturbance_vertical
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+        amp = d * (M * 9.81 * params.disturbance_rel)
+        lo, hi = params.disturbance_freq_hz
+        freq = rng.uniform(lo, hi, size=J)
+        phase = rng.uniform(0, 2 * np.pi, size=J)
+        return cls(meat, tau, k, c, meat.cog0 - plan.p[0], amp, freq, phase)
+
+    def init(self, plan: GripperPlan) -> PointMassState:
+        z = np.zeros(3)
+        return PointMassState(0, 0.0, self.meat.cog0.copy(), plan.v[0].copy(), z, z)
+
+    def disturbance(self, t: float) -> np.ndarray:
+        s = np.sin(2 * np.pi * self.freq * t + self.phase) - np.sin(self.phase)
+        return s @ self.amp
+
+    def grasp_force(self, s: PointMassState, plan: GripperPlan) -> np.ndarray:
+        M, k = self.meat.mass, s.k
+        return (M * (plan.a[k] - GRAVITY) + self.k * (plan.p[k] + self.hold - s.r)
+                + self.c * (plan.v[k] - s.v) + self.disturbance(s.t))
+
+    def step(self, s: PointMassState, plan: GripperPlan) -> PointMassState:
+        M, tau = self.meat.mass, self.tau
+        F = self.grasp_force(s, plan)
+        a = F / M + GRAVITY
+        r = s.r + tau * s.v + 0.5 * tau**2 * a
+        v = s.v + tau * a
+        torque = np.cross(s.r - plan.p[s.k], F)
+        return PointMassState(s.k + 1, s.t + tau, r, v, F, torque)

@@ -1,0 +1,88 @@
+"""What every filter returns per step, and the loop that drives a filter over a stream."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from stbphd_cli.filters.model import LinearModel
+from stbphd_cli.scenario import Measurements, control_input
+
+
+class StepOutput(NamedTuple):
+    """est (K, 3): the extracted CoG set (K may be 0); est_cov (3, 3): position covariance
+    of the first (heaviest) estimate, NaN if K = 0; kl: D_KL of the step (NaN if the filter
+    has none); compensated: whether a correction was applied; ref (3,): the physics
+    reference (NaN if none); cov_trace: trace of est_cov (m^2)."""
+
+    est: np.ndarray
+    est_cov: np.ndarray
+    kl: float
+    compensated: bool
+    ref: np.ndarray
+
+
+NAN3 = np.full(3, np.nan)
+NAN33 = np.full((3, 3), np.nan)
+
+
+class Filter(Protocol):
+    """A filter holds frozen hyperparameters; its state is a frozen dataclass of arrays."""
+
+    def init(self, m0: np.ndarray, P0: np.ndarray) -> Any: ...
+
+    def step(self, state: Any, u: np.ndarray | None, Z: np.ndarray) -> tuple[Any, StepOutput]:
+        """One time step. u (3,) is the control (None when the F/T sample was lost, in which
+        case Z is empty and must be treated as missing data, not as a missed detection)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A filter's outputs over N steps: est (N, Kmax, 3) NaN-padded with n_est (N,),
+    est_cov (N, 3, 3), kl (N,), compensated (N,), ref (N, 3), seconds (total filter time)."""
+
+    est: np.ndarray
+    n_est: np.ndarray
+    est_cov: np.ndarray
+    kl: np.ndarray
+    compensated: np.ndarray
+    ref: np.ndarray
+    seconds: float
+
+    @property
+    def first(self) -> np.ndarray:
+        """The heaviest estimate per step (N, 3), NaN where none was extracted."""
+        return self.est[:, 0, :]
+
+
+def run_filter(filt: Filter, model: LinearModel, meas: Measurements, m0: np.ndarray,
+               P0: np.ndarray) -> Trace:
+    """Drive `filt` over the stream; time only the filter's own work."""
+    n = meas.available.shape[0]
+    u_all = control_input(meas.force, model.mass)
+    outs: list[StepOutput] = []
+    clock = time.perf_counter
+    t0 = clock()
+    state = filt.init(m0, P0)
+    for k in range(n):
+        u = u_all[k] if meas.available[k] else None
+        state, out = filt.step(state, u, meas.observations(k))
+        outs.append(out)
+    seconds = clock() - t0
+    kmax = max(1, max(o.est.shape[0] for o in outs))
+    est = np.full((n, kmax, 3), np.nan)
+    for k, o in enumerate(outs):
+        est[k, : o.est.shape[0]] = o.est
+    return Trace(
+        est=est,
+        n_est=np.array([o.est.shape[0] for o in outs]),
+        est_cov=np.array([o.est_cov for o in outs]),
+        kl=np.array([o.kl for o in outs]),
+        compensated=np.array([o.compensated for o in outs]),
+        ref=np.array([o.ref for o in outs]),
+        seconds=seconds,
+    )

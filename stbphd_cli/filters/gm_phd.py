@@ -1,0 +1,179 @@
+"""Gaussian-mixture PHD filter with a control input (Vo & Ma, "The Gaussian mixture
+probability hypothesis density filter", IEEE TSP 54(11), 2006), the core of STB-PHD.
+
+Prediction (survival p_S, static birth b):
+    D_{t|t-1}(x) = p_S sum_j w_j N(x; F m_j + B u, F P_j F^T + Q) + b(x)
+Update with observation set Z (detection p_D, Poisson clutter of intensity kappa):
+    D_t(x) = (1 - p_D) D_{t|t-1}(x)
+             + sum_{z in Z} sum_j  p_D w_j q_j(z) / (kappa + p_D sum_i w_i q_i(z)) N(x; m_j|z, P_j+)
+    q_j(z) = N(z; H m_j, H P_j H^T + R)
+A lost F/T step (no control, no observations) is missing data, not a missed detection: the
+control is held from the last sample, Q_miss = sigma_miss^2 B B^T is added to every
+predicted covariance (Algorithm 1, line 12) and the prediction is carried forward.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import ClassVar, List
+
+import numpy as np
+
+from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
+from stbphd_cli.filters.model import LinearModel
+from stbphd_cli.gaussian import GaussianMixture, kf_predict, kf_update_terms, log_likelihoods, prune_merge_cap
+from stbphd_cli.registry import FILTERS
+
+
+@dataclass
+class GmPhdParams:
+    name: str = "gm_phd"
+    family: str = "GM-PHD (Vo & Ma 2006) with force control input"
+    p_survival: float = 1.0
+    p_detect: float = 0.98
+    clutter_rate: float = 0.0  # mean false observations per step
+    workspace_cm: List[float] = field(default_factory=lambda: [0.0, 50.0, 0.0, 50.0, 0.0, 50.0])  # clutter region (from sensor)
+    accel_std: float = 0.01  # m/s^2, unmodelled acceleration sigma_a in Q
+    missing_accel_std: float = 0.05  # m/s^2, sigma_miss: covariance inflation of a lost step
+    init_pos_std_cm: float = 0.5  # prior std of the CoG at grasp
+    init_vel_std_cm_s: float = 0.5
+    birth_weight: float = 1e-3  # 0 disables birth
+    birth_pos_std_cm: float = 5.0
+    birth_vel_std_cm_s: float = 5.0
+    prune_threshold: float = 1e-5
+    merge_threshold: float = 4.0  # Mahalanobis distance^2 for merging
+    max_components: int = 30
+    extract_threshold: float = 0.5  # a component with w > this is a CoG estimate
+
+
+GMPHD_CHECKS: list = [
+    ("p_survival", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("p_detect", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("clutter_rate", lambda v: v >= 0, ">= 0"),
+    ("accel_std", lambda v: v >= 0, ">= 0"),
+    ("missing_accel_std", lambda v: v >= 0, ">= 0"),
+    ("init_pos_std_cm", lambda v: v > 0, "> 0"),
+    ("init_vel_std_cm_s", lambda v: v > 0, "> 0"),
+    ("birth_weight", lambda v: v >= 0, ">= 0"),
+    ("birth_pos_std_cm", lambda v: v > 0, "> 0"),
+    ("birth_vel_std_cm_s", lambda v: v > 0, "> 0"),
+    ("prune_threshold", lambda v: 0 <= v < 1, "in [0, 1)"),
+    ("merge_threshold", lambda v: v >= 0, ">= 0"),
+    ("max_components", lambda v: v >= 1, ">= 1"),
+    ("extract_threshold", lambda v: 0 <= v < 1, "in [0, 1)"),
+]
+
+
+@dataclass(frozen=True)
+class PhdState:
+    """The posterior intensity `gm`, the birth intensity `birth` (placed at the prior) and
+    the last received control `last_u` (3,), held over lost steps."""
+
+    gm: GaussianMixture
+    birth: GaussianMixture
+    last_u: np.ndarray
+
+
+def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
+    return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
+
+
+@FILTERS.register("gm_phd")
+@dataclass(frozen=True)
+class GmPhd:
+    Params: ClassVar[type] = GmPhdParams
+    CHECKS: ClassVar[list] = GMPHD_CHECKS
+
+    model: LinearModel
+    p_survival: float
+    p_detect: float
+    kappa: float  # clutter intensity per m^3
+    Q_missing: np.ndarray
+    birth_weight: float
+    birth_cov: np.ndarray
+    prune_threshold: float
+    merge_threshold: float
+    max_components: int
+    extract_threshold: float
+
+    @classmethod
+    def build(cls, p, model: LinearModel) -> "GmPhd":
+        ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
+        volume = float(np.prod(ws[:, 1] - ws[:, 0]))
+        return cls(
+            model=model,
+            p_survival=float(p.p_survival),
+            p_detect=float(p.p_detect),
+            kappa=float(p.clutter_rate) / volume,
+            Q_missing=model.accel_cov(float(p.missing_accel_std)),
+            birth_weight=float(p.birth_weight),
+            birth_cov=diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
+            prune_threshold=float(p.prune_threshold),
+            merge_threshold=float(p.merge_threshold),
+            max_components=int(p.max_components),
+            extract_threshold=float(p.extract_threshold),
+        )
+
+    # --- the recursion -------------------------------------------------------------------
+
+    def init(self, m0: np.ndarray, P0: np.ndarray) -> PhdState:
+        gm = GaussianMixture(np.ones(1), m0[None, :].copy(), P0[None, :, :].copy())
+        if self.birth_weight > 0:
+            birth = GaussianMixture(np.array([self.birth_weight]), m0[None, :].copy(),
+                                    self.birth_cov[None, :, :])
+        else:
+            birth = GaussianMixture(np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
+        # Before the first F/T sample the best control guess is "held against gravity": u = 0.
+        return PhdState(gm, birth, np.zeros(3))
+
+    def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
+        """Surviving components moved by the model with control u; birth appended. u = None:
+        a lost step, so hold the last control and inflate by Q_missing."""
+        mdl = self.model
+        Q = mdl.Q if u is not None else mdl.Q + self.Q_missing
+        u_eff = s.last_u if u is None else u
+        m, P = kf_predict(s.gm.means, s.gm.covs, mdl.F, Q, mdl.B @ u_eff)
+        w = self.p_survival * s.gm.weights
+        if s.birth.size:
+            w = np.concatenate([w, s.birth.weights])
+            m = np.concatenate([m, s.birth.means])
+            P = np.concatenate([P, s.birth.covs])
+        return PhdState(GaussianMixture(w, m, P), s.birth, u_eff)
+
+    def update(self, s: PhdState, Z: np.ndarray) -> PhdState:
+        """GM-PHD measurement update with the observation set Z (M, 3), then reduction."""
+        gm, mdl = s.gm, self.model
+        terms = kf_update_terms(gm.means, gm.covs, mdl.H, mdl.R)
+        w_miss = (1.0 - self.p_detect) * gm.weights
+        if Z.shape[0]:
+            num = self.p_detect * gm.weights[None, :] * np.exp(log_likelihoods(Z, terms))
+            den = self.kappa + num.sum(axis=1, keepdims=True)
+            w_det = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+            innov = Z[:, None, :] - terms.z_pred[None, :, :]  # (M, J, 3)
+            m_det = gm.means[None] + np.einsum("jnd,mjd->mjn", terms.K, innov)
+            J = gm.size
+            w = np.concatenate([w_miss, w_det.ravel()])
+            m = np.concatenate([gm.means, m_det.reshape(-1, 6)])
+            P = np.concatenate([gm.covs, np.broadcast_to(terms.P_upd, (Z.shape[0], J, 6, 6)).reshape(-1, 6, 6)])
+            gm = GaussianMixture(w, m, P)
+        else:
+            gm = replace(gm, weights=w_miss)
+        return replace(s, gm=self.reduce(gm))
+
+    def reduce(self, gm: GaussianMixture) -> GaussianMixture:
+        return prune_merge_cap(gm, self.prune_threshold, self.merge_threshold, self.max_components)
+
+    def estimate(self, gm: GaussianMixture) -> tuple[np.ndarray, np.ndarray]:
+        """Components with w > extract_threshold, heaviest first: positions (K, 3) and the
+        position covariance (3, 3) of the heaviest (NaN if K = 0)."""
+        sel = np.flatnonzero(gm.weights > self.extract_threshold)
+        sel = sel[np.argsort(gm.weights[sel])[::-1]]
+        if sel.size == 0:
+            return np.zeros((0, 3)), NAN33
+        return gm.means[sel, :3], gm.covs[sel[0], :3, :3]
+
+    def step(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdState, StepOutput]:
+        s = self.predict(s, u)
+        s = self.update(s, Z) if u is not None else replace(s, gm=self.reduce(s.gm))
+        est, cov = self.estimate(s.gm)
+        return s, StepOutput(est, cov, np.nan, False, NAN3)

@@ -1,0 +1,105 @@
+"""Tracking metrics (paper Section 4.2; formulas and normalisations in docs/metrics.md).
+Pure functions over arrays; positions in metres unless a name says cm."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+
+def ospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
+    """OSPA distance (Schuhmacher, Vo & Vo, IEEE TSP 56(8), 2008) between point sets
+    X (m, k) and Y (n, k), m <= n after swapping:
+
+        d_p^c(X, Y) = ( (1/n) ( min_pi sum_{i<=m} min(c, |x_i - y_pi(i)|)^p + c^p (n - m) ) )^(1/p)
+
+    0 for two empty sets; c for one empty set. The assignment pi is optimal on the
+    cut-off distances to the power p (scipy.optimize.linear_sum_assignment)."""
+    m, n = X.shape[0], Y.shape[0]
+    if m == 0 and n == 0:
+        return 0.0
+    if m == 0 or n == 0:
+        return float(c)
+    if m > n:
+        X, Y, m, n = Y, X, n, m
+    D = np.minimum(c, np.linalg.norm(X[:, None, :] - Y[None, :, :], axis=-1)) ** p
+    rows, cols = linear_sum_assignment(D)
+    return float(((D[rows, cols].sum() + c**p * (n - m)) / n) ** (1.0 / p))
+
+
+def ospa_series(est: np.ndarray, n_est: np.ndarray, truth: np.ndarray, c: float,
+                p: float = 2.0) -> np.ndarray:
+    """Per-step OSPA between the estimated sets est[k, :n_est[k]] (N, K, 3) and the
+    one-point true sets truth[k] (N, 3): (N,)."""
+    return np.array([ospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
+                     for k in range(truth.shape[0])])
+
+
+def set_distance(A: np.ndarray, B: np.ndarray, p: float = 2.0) -> float:
+    """The paper's trajectory-set distance (Section 4.2.1, printed as "OSPA"):
+
+        D(A, B) = ( (1/|A|) sum_{a in A} d(a, B)^p + (1/|B|) sum_{b in B} d(b, A)^p )^(1/p),
+        d(a, B) = min_{b in B} |a - b|,
+
+    between the predicted trajectory points A (m, k) and the true ones B (n, k). NaN if
+    either set is empty (the formula is undefined)."""
+    if A.shape[0] == 0 or B.shape[0] == 0:
+        return float("nan")
+    D = np.linalg.norm(A[:, None, :] - B[None, :, :], axis=-1)
+    return float((np.mean(D.min(axis=1) ** p) + np.mean(D.min(axis=0) ** p)) ** (1.0 / p))
+
+
+def errors(est_first: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """|x_hat_t - x_t| per step (N,), NaN where no estimate was extracted."""
+    return np.linalg.norm(est_first - truth, axis=-1)
+
+
+def atcd(est_first: np.ndarray, truth: np.ndarray, window: int) -> float:
+    """Average tracking consistency deviation (our reading of Section 4.2.2, docs/metrics.md):
+    the mean over t of |(x_hat_t - x_hat_{t-w}) - (x_t - x_{t-w})|, the error in the
+    displacement over w steps; pairs with a missing estimate are skipped. NaN if none."""
+    if truth.shape[0] <= window:
+        return float("nan")
+    d = (est_first[window:] - est_first[:-window]) - (truth[window:] - truth[:-window])
+    dev = np.linalg.norm(d, axis=-1)
+    dev = dev[np.isfinite(dev)]
+    return float(dev.mean()) if dev.size else float("nan")
+
+
+def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float:
+    """Mean normalised estimation error squared e^T P^-1 e over steps with an estimate
+    (Bar-Shalom et al. 2001, Sec. 5.4): 3 for a consistent 3-D position estimate."""
+    ok = np.isfinite(est_first).all(axis=1)
+    if not ok.any():
+        return float("nan")
+    e = est_first[ok] - truth[ok]
+    return float(np.mean(np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0])))
+
+
+def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np.ndarray,
+              c: float, p: float, window: int) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Every per-trial metric (distances in cm, percentages of the OSPA cut-off c, given in
+    m), and the per-step error and OSPA (cm)."""
+    first = est[:, 0, :]
+    err = errors(first, truth)
+    have = np.isfinite(err)
+    o = ospa_series(est, n_est, truth, c, p)
+    pts = est[np.isfinite(est).all(axis=-1)]
+    sd = set_distance(pts, truth, p)
+    a = atcd(first, truth, window)
+    lost = ~have
+    lost[have] = err[have] > c
+    cm = 100.0
+    per_step = {"error_cm": err * cm, "ospa_cm": o * cm}
+    return {
+        "ospa_cm": float(o.mean()) * cm,
+        "ospa_pct": float(o.mean()) / c * 100.0,
+        "set_distance_cm": sd * cm,
+        "set_distance_pct": sd / c * 100.0,
+        "atcd_cm": a * cm,
+        "atcd_pct": a / c * 100.0,
+        "mean_error_cm": float(err[have].mean()) * cm if have.any() else float("nan"),
+        "rmse_cm": float(np.sqrt(np.mean(err[have] ** 2))) * cm if have.any() else float("nan"),
+        "track_loss": float(lost.mean()),
+        "nees": nees(first, est_cov, truth),
+    }, per_step

@@ -1,0 +1,99 @@
+"""The Hydra task: all trials of one job -> trials.parquet + summary.parquet + a summary table."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from stbphd_cli.io import write_parquet
+from stbphd_cli.trial import run_trial
+
+log = logging.getLogger("stbphd")
+
+# Columns of summary.parquet that describe the job (the rest are metrics).
+KEY_COLUMNS = ("filter", "family", "dynamics", "meat", "dropout", "sensor", "loss", "mass",
+               "gamma", "seed", "trial")
+# Wall-clock columns: the only ones that differ between two runs of the same command.
+TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
+SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ cm"),
+         ("rmse_cm", "RMSE cm"), ("track_loss", "loss frac"), ("nees", "NEES"),
+         ("compensated_fraction", "comp frac"), ("comp_time_s", "time s"))
+
+
+def job_keys(cfg: DictConfig, trial: int) -> dict:
+    return {
+        "filter": cfg.filter.name, "family": cfg.filter.get("family", cfg.filter.name),
+        "dynamics": cfg.dynamics.name, "meat": cfg.meat.name, "dropout": cfg.dropout.name,
+        "sensor": cfg.sensor.name, "loss": float(cfg.loss),
+        "mass": float("nan") if cfg.mass is None else float(cfg.mass),
+        "gamma": float(cfg.gamma), "seed": int(cfg.seed), "trial": trial,
+    }
+
+
+def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) -> pd.DataFrame:
+    """One row per step of one trial; positions in metres, force in N."""
+    n = meas.available.size
+    cols: dict[str, np.ndarray] = {"trial": np.full(n, trial), "step": np.arange(1, n + 1),
+                                   "t": truth.t[1:]}
+    first_obs = meas.obs[:, 0, :]
+    for name, arr in (("true", truth.cog[1:]), ("ref", trace.ref), ("obs", first_obs),
+                      ("est", trace.first), ("force", meas.force), ("force_true", truth.force)):
+        unit = "n" if name.startswith("force") else "m"
+        for i, ax in enumerate("xyz"):
+            cols[f"{name}_{ax}_{unit}"] = arr[:, i]
+    cols.update({
+        "n_obs": meas.n_obs, "n_est": trace.n_est,
+        "available": meas.available, "detected": meas.detected,
+        "kl": trace.kl, "compensated": trace.compensated,
+        "cov_trace_m2": np.trace(trace.est_cov, axis1=1, axis2=2),
+        "error_cm": per_step["error_cm"], "ospa_cm": per_step["ospa_cm"],
+    })
+    return pd.DataFrame(cols)
+
+
+def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
+    """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary."""
+    console = console or Console(stderr=True)
+    config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
+    steps, rows = [], []
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, disable=not cfg.progress,
+                  transient=True) as bar:
+        task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
+        for trial in range(int(cfg.trials)):
+            truth, meas, trace, summary, per_step = run_trial(cfg, trial)
+            steps.append(step_frame(trial, truth, meas, trace, per_step))
+            rows.append({**job_keys(cfg, trial), **summary})
+            bar.advance(task)
+    summary_df = pd.DataFrame(rows)
+    write_parquet(pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml)
+    write_parquet(summary_df, out_dir / "summary.parquet", config_yaml)
+    return summary_df
+
+
+def summary_table(df: pd.DataFrame, title: str) -> Table:
+    table = Table(title=title)
+    table.add_column("metric")
+    table.add_column(f"mean ± std (N={len(df)})", justify="right")
+    for col, label in SHOWN:
+        v = df[col].to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        table.add_row(label, f"{v.mean():.4g} ± {v.std(ddof=1) if v.size > 1 else 0:.2g}" if v.size else "n/a")
+    return table
+
+
+def task(cfg: DictConfig) -> None:
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    console = Console(stderr=True)
+    df = run_job(cfg, out_dir, console)
+    title = f"{cfg.filter.name} · {cfg.meat.name} · loss={cfg.loss} · gamma={cfg.gamma}"
+    console.print(summary_table(df, title))
+    log.info("wrote %s and %s", out_dir / "trials.parquet", out_dir / "summary.parquet")

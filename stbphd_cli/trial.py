@@ -1,0 +1,68 @@
+"""One trial, end to end: config -> scenario -> measurements -> filter -> metrics.
+
+Returns plain arrays/dicts; run.py turns them into Parquet.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from omegaconf import DictConfig
+
+from stbphd_cli import metrics
+from stbphd_cli.filters.base import Trace, run_filter
+from stbphd_cli.filters.gm_phd import diag_cov
+from stbphd_cli.filters.model import LinearModel, cog_model
+from stbphd_cli.registry import FILTERS
+from stbphd_cli.scenario import Measurements, Truth, obs_covariance, sense, simulate, trial_rngs
+
+
+def build_filter(cfg: DictConfig, mass: float):
+    """The registered filter named by cfg.filter, on the shared CoG model."""
+    fc = cfg.filter
+    model = cog_model(float(cfg.tau), mass, float(cfg.sensor.force_std),
+                      float(fc.get("accel_std", 0.0)), obs_covariance(cfg.sensor))
+    return FILTERS.get(fc.name).build(fc, model), model
+
+
+def prior(cfg: DictConfig, truth: Truth, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The filter's prior N(m0, P0) at grasp: the true initial state plus a draw from P0, so
+    the prior is exactly as good as it claims to be."""
+    P0 = diag_cov(float(cfg.filter.init_pos_std_cm) / 100, float(cfg.filter.init_vel_std_cm_s) / 100)
+    x0 = np.concatenate([truth.cog[0], truth.vel[0]])
+    return x0 + rng.multivariate_normal(np.zeros(6), P0), P0
+
+
+def run_trial(cfg: DictConfig, trial: int) -> tuple[Truth, Measurements, Trace, dict, dict]:
+    """Returns the truth, the measurements, the filter trace, the summary metrics and the
+    per-step metrics of trial `trial`."""
+    rngs = trial_rngs(int(cfg.seed), trial)
+    truth = simulate(cfg, rngs)
+    meas = sense(truth, cfg, rngs)
+    filt, model = build_filter(cfg, truth.meat.mass)
+    m0, P0 = prior(cfg, truth, rngs["filter"])
+    trace = run_filter(filt, model, meas, m0, P0)
+    mc = cfg.metrics
+    summary, per_step = metrics.summarize(trace.est, trace.n_est, trace.est_cov, truth.cog[1:],
+                                float(mc.ospa_c_cm) / 100, float(mc.ospa_p), int(mc.atcd_window))
+    n = meas.available.size
+    ref_err = np.linalg.norm(trace.ref - truth.cog[1:], axis=1)
+    summary.update({
+        "ref_error_cm": float(np.nanmean(ref_err)) * 100 if np.isfinite(ref_err).any() else float("nan"),
+        "obs_error_cm": _obs_error(meas, truth) * 100,
+        "loss_fraction": float(1.0 - meas.available.mean()),
+        "compensated_fraction": float(trace.compensated.mean()),
+        "comp_time_s": trace.seconds,
+        "comp_time_per_step_us": trace.seconds / n * 1e6,
+        "mass_kg": truth.meat.mass,
+        "volume_m3": truth.meat.volume,
+        "steps": n,
+    })
+    return truth, meas, trace, summary, per_step
+
+
+def _obs_error(meas: Measurements, truth: Truth) -> float:
+    """Mean distance of the true-target observations (raw sensor quality, for reference)."""
+    ok = meas.available & meas.detected
+    if not ok.any():
+        return float("nan")
+    return float(np.linalg.norm(meas.obs[ok, 0] - truth.cog[1:][ok], axis=1).mean())
