@@ -3,14 +3,17 @@
 All functions are pure and work on stacks of J Gaussians: means (J, n), covariances
 (J, n, n). Equations follow the standard Kalman filter (e.g. Bar-Shalom, Li & Kirubarajan,
 *Estimation with Applications to Tracking and Navigation*, 2001, ch. 5) and the GM-PHD
-filter of Vo & Ma, IEEE TSP 54(11), 2006.
+filter of Vo & Ma, IEEE TSP 54(11), 2006. The kernels are compiled with numba (cached on
+disk): with 3x3 and 6x6 matrices numpy's per-call overhead, not arithmetic, would dominate.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -31,28 +34,114 @@ class GaussianMixture:
         return int(self.weights.shape[0])
 
 
+@njit(cache=True)
+def _chol(A: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor L (A = L L^T) of a small SPD matrix. Hand-written: LAPACK's
+    call overhead is larger than the arithmetic for n <= 6."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if acc <= 0.0:
+                    raise np.linalg.LinAlgError("matrix is not positive definite")
+                L[i, i] = np.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    return L
+
+
+@njit(cache=True)
+def _tril_inv(L: np.ndarray) -> np.ndarray:
+    """Inverse of a lower-triangular matrix by forward substitution."""
+    n = L.shape[0]
+    X = np.zeros((n, n))
+    for c in range(n):
+        X[c, c] = 1.0 / L[c, c]
+        for i in range(c + 1, n):
+            acc = 0.0
+            for k in range(c, i):
+                acc -= L[i, k] * X[k, c]
+            X[i, c] = acc / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def spd_inv(A: np.ndarray) -> tuple[np.ndarray, float]:
+    """A^-1 and ln det A of a small SPD matrix, via A = L L^T: A^-1 = L^-T L^-1."""
+    L = _chol(A)
+    Li = _tril_inv(L)
+    inv = Li.T @ Li
+    return 0.5 * (inv + inv.T), 2.0 * np.sum(np.log(np.diag(L)))
+
+
+@njit(cache=True)
 def symmetrize(P: np.ndarray) -> np.ndarray:
-    """(P + P^T) / 2 over the last two axes: removes rounding asymmetry."""
-    return 0.5 * (P + np.swapaxes(P, -1, -2))
+    """(P + P^T) / 2 for each of the J matrices of P (J, n, n): removes rounding asymmetry."""
+    out = np.empty_like(P)
+    for j in range(P.shape[0]):
+        out[j] = 0.5 * (P[j] + P[j].T)
+    return out
 
 
-def kf_predict(
-    m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, Bu: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman prediction with a control term.
+@njit(cache=True)
+def kf_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
+               Bu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman prediction with a control term, per component j:
 
-    m' = F m + B u                (m: (J, n), Bu: (n,))
-    P' = F P F^T + Q              (P: (J, n, n))
+    m_j' = F m_j + B u
+    P_j' = F P_j F^T + Q
+    m (J, n), P (J, n, n), F (n, n), Q (n, n), Bu (n,).
     """
-    m_pred = m @ F.T
-    if Bu is not None:
-        m_pred = m_pred + Bu
-    P_pred = F @ P @ F.T + Q
+    J, n = m.shape
+    m_pred = np.empty_like(m)
+    P_pred = np.empty_like(P)
+    for j in range(J):
+        m_pred[j] = F @ m[j] + Bu
+        FP = F @ P[j]
+        P_pred[j] = FP @ F.T + Q
     return m_pred, symmetrize(P_pred)
 
 
-@dataclass(frozen=True)
-class UpdateTerms:
+@njit(cache=True)
+def joseph(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Joseph-form covariance update, valid for any gain K_j (Bucy & Joseph 1968):
+
+    P_j+ = (I - K_j H) P_j (I - K_j H)^T + K_j R K_j^T
+    P (J, n, n), K (J, n, d), H (d, n), R (d, d).
+    """
+    J, n = P.shape[0], P.shape[1]
+    out = np.empty_like(P)
+    eye = np.eye(n)
+    for j in range(J):
+        A = eye - K[j] @ H
+        out[j] = A @ P[j] @ A.T + K[j] @ R @ K[j].T
+    return symmetrize(out)
+
+
+@njit(cache=True)
+def _update_terms(m, P, H, R):
+    J, d = m.shape[0], H.shape[0]
+    z_pred = np.empty((J, d))
+    S = np.empty((J, d, d))
+    S_inv = np.empty((J, d, d))
+    log_det = np.empty(J)
+    K = np.empty((J, m.shape[1], d))
+    for j in range(J):
+        z_pred[j] = H @ m[j]
+        PHt = P[j] @ H.T
+        Sj = H @ PHt + R
+        Sj = 0.5 * (Sj + Sj.T)
+        S[j] = Sj
+        S_inv[j], log_det[j] = spd_inv(Sj)
+        K[j] = PHt @ S_inv[j]
+    return z_pred, S, S_inv, log_det, K
+
+
+class UpdateTerms(NamedTuple):
     """The measurement-independent parts of a Kalman update of J components.
 
     z_pred (J, d) = H m; S (J, d, d) = H P H^T + R; S_inv (J, d, d); log_det_S (J,);
@@ -68,68 +157,111 @@ class UpdateTerms:
 
 
 def kf_update_terms(m: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray) -> UpdateTerms:
-    """Gain and updated covariance (Joseph form), shared by every measurement.
+    """Gain and updated covariance, shared by every measurement:
 
     S = H P H^T + R
     K = P H^T S^-1
-    P+ = (I - K H) P (I - K H)^T + K R K^T   (Joseph: stays symmetric PSD for any gain)
+    P+ = (I - K H) P (I - K H)^T + K R K^T   (Joseph: stays symmetric PSD)
     """
-    PHt = P @ H.T  # (J, n, d)
-    S = symmetrize(H @ PHt + R)
-    S_inv = symmetrize(np.linalg.inv(S))
-    K = PHt @ S_inv
-    P_upd = joseph(P, K, H, R)
-    _, log_det = np.linalg.slogdet(S)
-    return UpdateTerms(m @ H.T, S, S_inv, log_det, K, P_upd)
+    z_pred, S, S_inv, log_det, K = _update_terms(m, P, H, R)
+    return UpdateTerms(z_pred, S, S_inv, log_det, K, joseph(P, K, H, R))
 
 
-def joseph(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Joseph-form covariance update (I - K H) P (I - K H)^T + K R K^T, for any gain K."""
-    A = np.eye(P.shape[-1]) - K @ H
-    return symmetrize(A @ P @ np.swapaxes(A, -1, -2) + K @ R @ np.swapaxes(K, -1, -2))
+@njit(cache=True)
+def updated_means(m: np.ndarray, K: np.ndarray, z_pred: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """m_j|z = m_j + K_j (z - H m_j) for every measurement z (M, d): (M, J, n)."""
+    M, J, n = Z.shape[0], m.shape[0], m.shape[1]
+    out = np.empty((M, J, n))
+    for i in range(M):
+        for j in range(J):
+            out[i, j] = m[j] + K[j] @ (Z[i] - z_pred[j])
+    return out
 
 
-def kf_update(
-    m: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray, R: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Single-measurement Kalman update: m+ = m + K (z - H m), P+ by Joseph form."""
+def kf_update(m: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray,
+              R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Single-measurement Kalman update of every component: m+ = m + K (z - H m), Joseph P+."""
     t = kf_update_terms(m, P, H, R)
-    innov = z - t.z_pred  # (J, d)
-    m_upd = m + np.einsum("jnd,jd->jn", t.K, innov)
-    return m_upd, t.P_upd
+    return updated_means(m, t.K, t.z_pred, z[None, :])[0], t.P_upd
+
+
+@njit(cache=True)
+def _log_likelihoods(Z, z_pred, S_inv, log_det_S):
+    M, J, d = Z.shape[0], z_pred.shape[0], Z.shape[1]
+    out = np.empty((M, J))
+    for i in range(M):
+        for j in range(J):
+            y = Z[i] - z_pred[j]
+            out[i, j] = -0.5 * (y @ S_inv[j] @ y + log_det_S[j] + d * LOG_2PI)
+    return out
 
 
 def log_likelihoods(Z: np.ndarray, terms: UpdateTerms) -> np.ndarray:
-    """log N(z_i; H m_j, S_j) for every measurement i and component j.
-
-    Z: (M, d) -> (M, J).
-    """
-    d = Z.shape[-1]
-    innov = Z[:, None, :] - terms.z_pred[None, :, :]  # (M, J, d)
-    maha = np.einsum("mjd,jde,mje->mj", innov, terms.S_inv, innov)
-    return -0.5 * (maha + terms.log_det_S[None, :] + d * LOG_2PI)
+    """log N(z_i; H m_j, S_j) for every measurement i and component j: Z (M, d) -> (M, J)."""
+    return _log_likelihoods(Z, terms.z_pred, terms.S_inv, terms.log_det_S)
 
 
+@njit(cache=True)
 def gaussian_kl(m0: np.ndarray, P0: np.ndarray, m1: np.ndarray, P1: np.ndarray) -> float:
-    """Closed-form KL( N(m0, P0) || N(m1, P1) ) in nats (paper Section 3.2, D_KL).
+    """Closed-form KL( N(m0, P0) || N(m1, P1) ) in nats (paper Section 3.2, D_KL):
 
     D = 1/2 [ tr(P1^-1 P0) + (m1 - m0)^T P1^-1 (m1 - m0) - k + ln(det P1 / det P0) ]
-    m0, m1: (k,); P0, P1: (k, k).
+    m0, m1 (k,); P0, P1 (k, k), both symmetric positive definite.
     """
-    k = m0.shape[-1]
-    L1 = np.linalg.cholesky(P1)
-    # Solve with the Cholesky factor rather than forming P1^-1 (better conditioned).
-    A = np.linalg.solve(L1, P0)
-    tr = float(np.trace(np.linalg.solve(L1.T, A)))
-    y = np.linalg.solve(L1, m1 - m0)
-    logdet1 = 2.0 * float(np.sum(np.log(np.diag(L1))))
-    _, logdet0 = np.linalg.slogdet(P0)
-    return 0.5 * (tr + float(y @ y) - k + logdet1 - float(logdet0))
+    k = m0.shape[0]
+    L1 = _chol(P1)
+    L0 = _chol(P0)
+    L1i = _tril_inv(L1)
+    A = L1i @ L0  # tr(P1^-1 P0) = |L1^-1 L0|_F^2
+    y = L1i @ (m1 - m0)
+    logdet = 2.0 * (np.sum(np.log(np.diag(L1))) - np.sum(np.log(np.diag(L0))))
+    return 0.5 * (np.sum(A * A) + y @ y - k + logdet)
 
 
-def prune_merge_cap(
-    gm: GaussianMixture, prune: float, merge: float, cap: int
-) -> GaussianMixture:
+@njit(cache=True)
+def _merge(w, m, P, prune, merge, cap):
+    keep = np.flatnonzero(w >= prune)
+    w, m, P = w[keep], m[keep], P[keep]
+    J, n = m.shape
+    P_inv = np.empty_like(P)
+    for j in range(J):
+        P_inv[j] = spd_inv(P[j])[0]
+    remaining = np.ones(J, dtype=np.bool_)
+    out_w = np.empty(J)
+    out_m = np.empty((J, n))
+    out_P = np.empty((J, n, n))
+    k = 0
+    while remaining.any():
+        best, jbest = -1.0, -1
+        for j in range(J):
+            if remaining[j] and w[j] > best:
+                best, jbest = w[j], j
+        w_sum = 0.0
+        m_new = np.zeros(n)
+        group = np.zeros(J, dtype=np.bool_)
+        for i in range(J):
+            if remaining[i]:
+                dm = m[i] - m[jbest]
+                if dm @ P_inv[i] @ dm <= merge:
+                    group[i] = True
+                    w_sum += w[i]
+                    m_new += w[i] * m[i]
+        m_new /= w_sum
+        P_new = np.zeros((n, n))
+        for i in range(J):
+            if group[i]:
+                dm = m[i] - m_new
+                P_new += w[i] * (P[i] + np.outer(dm, dm))
+                remaining[i] = False
+        out_w[k] = w_sum
+        out_m[k] = m_new
+        out_P[k] = P_new / w_sum
+        k += 1
+    order = np.argsort(-out_w[:k])[:cap]
+    return out_w[order], out_m[order], symmetrize(out_P[order])
+
+
+def prune_merge_cap(gm: GaussianMixture, prune: float, merge: float, cap: int) -> GaussianMixture:
     """Mixture reduction of Vo & Ma (2006), Table II.
 
     Drop components with w < prune; then repeatedly take the heaviest remaining component
@@ -137,29 +269,43 @@ def prune_merge_cap(
     Gaussian:  w = sum w_i,  m = sum w_i m_i / w,  P = sum w_i (P_i + (m - m_i)(m - m_i)^T) / w.
     Keep at most `cap` components, heaviest first.
     """
-    keep = gm.weights >= prune
-    w, m, P = gm.weights[keep], gm.means[keep], gm.covs[keep]
-    if w.size <= 1:
-        return GaussianMixture(w, m, P)
-    P_inv = np.linalg.inv(P)
-    remaining = np.ones(w.size, dtype=bool)
-    out_w, out_m, out_P = [], [], []
-    while remaining.any():
-        idx = np.flatnonzero(remaining)
-        j = idx[np.argmax(w[idx])]
-        diff = m[idx] - m[j]
-        maha = np.einsum("jn,jnk,jk->j", diff, P_inv[idx], diff)
-        group = idx[maha <= merge]
-        wg = w[group]
-        w_sum = wg.sum()
-        m_new = wg @ m[group] / w_sum
-        dm = m[group] - m_new
-        P_new = np.einsum("j,jnk->nk", wg, P[group] + dm[:, :, None] * dm[:, None, :]) / w_sum
-        out_w.append(w_sum)
-        out_m.append(m_new)
-        out_P.append(P_new)
-        remaining[group] = False
-    order = np.argsort(out_w)[::-1][:cap]
-    return GaussianMixture(
-        np.asarray(out_w)[order], np.asarray(out_m)[order], symmetrize(np.asarray(out_P)[order])
-    )
+    return GaussianMixture(*_merge(gm.weights, gm.means, gm.covs, prune, merge, cap))
+
+
+@njit(cache=True)
+def gm_phd_predict(w, m, P, F, Q, Bu, p_s, w_b, m_b, P_b):
+    """GM-PHD prediction (Vo & Ma 2006, eq. 20-22): survivors p_S w_j N(F m_j + B u,
+    F P_j F^T + Q), followed by the birth components (w_b, m_b, P_b). Returns (w, m, P)."""
+    m_s, P_s = kf_predict(m, P, F, Q, Bu)
+    return (np.concatenate((p_s * w, w_b)), np.concatenate((m_s, m_b)),
+            np.concatenate((P_s, P_b)))
+
+
+@njit(cache=True)
+def gm_phd_update(w, m, P, Z, H, R, p_d, kappa):
+    """GM-PHD update (Vo & Ma 2006, eq. 23-26) with observation set Z (M, d):
+
+    missed:    (1 - p_D) w_j N(m_j, P_j)
+    detected:  p_D w_j q_j(z) / (kappa + p_D sum_i w_i q_i(z))  N(m_j|z, P_j+),
+               q_j(z) = N(z; H m_j, S_j)
+    Returns (w, m, P) with the J missed components first, then M x J detected ones."""
+    J, n = m.shape
+    M = Z.shape[0]
+    z_pred, S, S_inv, log_det, K = _update_terms(m, P, H, R)
+    P_upd = joseph(P, K, H, R)
+    ll = _log_likelihoods(Z, z_pred, S_inv, log_det)
+    w_out = np.empty(J * (M + 1))
+    m_out = np.empty((J * (M + 1), n))
+    P_out = np.empty((J * (M + 1), n, n))
+    w_out[:J] = (1.0 - p_d) * w
+    m_out[:J] = m
+    P_out[:J] = P
+    m_det = updated_means(m, K, z_pred, Z)
+    for i in range(M):
+        num = p_d * w * np.exp(ll[i])
+        den = kappa + num.sum()
+        a = J * (i + 1)
+        w_out[a:a + J] = num / den if den > 0 else 0.0 * num
+        m_out[a:a + J] = m_det[i]
+        P_out[a:a + J] = P_upd
+    return w_out, m_out, P_out

@@ -21,7 +21,7 @@ import numpy as np
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, kf_predict, kf_update_terms, log_likelihoods, prune_merge_cap
+from stbphd_cli.gaussian import GaussianMixture, gm_phd_predict, gm_phd_update, prune_merge_cap
 from stbphd_cli.registry import FILTERS
 
 
@@ -132,32 +132,17 @@ class GmPhd:
         mdl = self.model
         Q = mdl.Q if u is not None else mdl.Q + self.Q_missing
         u_eff = s.last_u if u is None else u
-        m, P = kf_predict(s.gm.means, s.gm.covs, mdl.F, Q, mdl.B @ u_eff)
-        w = self.p_survival * s.gm.weights
-        if s.birth.size:
-            w = np.concatenate([w, s.birth.weights])
-            m = np.concatenate([m, s.birth.means])
-            P = np.concatenate([P, s.birth.covs])
-        return PhdState(GaussianMixture(w, m, P), s.birth, u_eff)
+        b = s.birth
+        gm = GaussianMixture(*gm_phd_predict(s.gm.weights, s.gm.means, s.gm.covs, mdl.F, Q,
+                                             mdl.B @ u_eff, self.p_survival, b.weights,
+                                             b.means, b.covs))
+        return PhdState(gm, b, u_eff)
 
     def update(self, s: PhdState, Z: np.ndarray) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3), then reduction."""
         gm, mdl = s.gm, self.model
-        terms = kf_update_terms(gm.means, gm.covs, mdl.H, mdl.R)
-        w_miss = (1.0 - self.p_detect) * gm.weights
-        if Z.shape[0]:
-            num = self.p_detect * gm.weights[None, :] * np.exp(log_likelihoods(Z, terms))
-            den = self.kappa + num.sum(axis=1, keepdims=True)
-            w_det = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-            innov = Z[:, None, :] - terms.z_pred[None, :, :]  # (M, J, 3)
-            m_det = gm.means[None] + np.einsum("jnd,mjd->mjn", terms.K, innov)
-            J = gm.size
-            w = np.concatenate([w_miss, w_det.ravel()])
-            m = np.concatenate([gm.means, m_det.reshape(-1, 6)])
-            P = np.concatenate([gm.covs, np.broadcast_to(terms.P_upd, (Z.shape[0], J, 6, 6)).reshape(-1, 6, 6)])
-            gm = GaussianMixture(w, m, P)
-        else:
-            gm = replace(gm, weights=w_miss)
+        gm = GaussianMixture(*gm_phd_update(gm.weights, gm.means, gm.covs, Z, mdl.H, mdl.R,
+                                            self.p_detect, self.kappa))
         return replace(s, gm=self.reduce(gm))
 
     def reduce(self, gm: GaussianMixture) -> GaussianMixture:
@@ -166,11 +151,11 @@ class GmPhd:
     def estimate(self, gm: GaussianMixture) -> tuple[np.ndarray, np.ndarray]:
         """Components with w > extract_threshold, heaviest first: positions (K, 3) and the
         position covariance (3, 3) of the heaviest (NaN if K = 0)."""
-        sel = np.flatnonzero(gm.weights > self.extract_threshold)
-        sel = sel[np.argsort(gm.weights[sel])[::-1]]
-        if sel.size == 0:
+        # reduce() and the compensation keep the mixture sorted heaviest first.
+        k = int(np.count_nonzero(gm.weights > self.extract_threshold))
+        if k == 0:
             return np.zeros((0, 3)), NAN33
-        return gm.means[sel, :3], gm.covs[sel[0], :3, :3]
+        return gm.means[:k, :3], gm.covs[0, :3, :3]
 
     def step(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdState, StepOutput]:
         s = self.predict(s, u)

@@ -32,7 +32,7 @@ import numpy as np
 from stbphd_cli.filters.base import NAN3, StepOutput
 from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, gaussian_kl, joseph, symmetrize
+from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, updated_means
 from stbphd_cli.registry import FILTERS
 
 
@@ -52,8 +52,8 @@ REFERENCES = ("dead_reckoning", "one_step")
 
 @dataclass(frozen=True)
 class StbPhdState:
-    """phd: the GM-PHD state; ref: reference state [r, v] (6,); R_t (3, 3); resid (W, 3)
-    the last W residuals e_i (oldest first), n of them valid."""
+    """phd: the GM-PHD state; ref: reference state [r, v] (6,); R_t (3, 3); resid (W, 3) a
+    ring buffer of the last residuals e_i; n: how many residuals were ever written."""
 
     phd: PhdState
     ref: np.ndarray
@@ -67,18 +67,21 @@ def compensation_covariance(R_prev: np.ndarray, resid: np.ndarray, gamma: float,
     """R_t = gamma R_{t-1} + (1 - gamma) (C + floor I), C = sum e e^T / max(n - 1, 1)."""
     n = resid.shape[0]
     C = resid.T @ resid / max(n - 1, 1)
-    return symmetrize(gamma * R_prev + (1.0 - gamma) * (C + floor * np.eye(3)))
+    R_t = gamma * R_prev + (1.0 - gamma) * (C + floor * np.eye(3))
+    return 0.5 * (R_t + R_t.T)
 
 
 def compensate(gm: GaussianMixture, r_ref: np.ndarray, R_t: np.ndarray, H: np.ndarray,
                gamma: float) -> GaussianMixture:
-    """The gamma-weighted pseudo-measurement correction of every component (step 7)."""
-    P = gm.covs
-    PHt = P @ H.T  # (J, 6, 3)
-    S = gamma * (H @ PHt) + (1.0 - gamma) * R_t
-    K = gamma * PHt @ np.linalg.inv(S)
-    m = gm.means + np.einsum("jnd,jd->jn", K, r_ref - gm.means @ H.T)
-    return GaussianMixture(gm.weights, m, joseph(P, K, H, R_t))
+    """The gamma-weighted pseudo-measurement correction of every component (step 7).
+
+    For gamma > 0, gamma P H^T (gamma H P H^T + (1 - gamma) R_t)^-1 is the Kalman gain for
+    a measurement covariance (1 - gamma) / gamma R_t, so the shared Kalman kernels apply;
+    the covariance uses the Joseph form with the reference's covariance R_t itself."""
+    R_gain = (1.0 - gamma) / gamma * R_t
+    z_pred, _, _, _, K = _update_terms(gm.means, gm.covs, H, R_gain)
+    m = updated_means(gm.means, K, z_pred, r_ref[None, :])[0]
+    return GaussianMixture(gm.weights, m, joseph(gm.covs, K, H, R_t))
 
 
 @FILTERS.register("stb_phd")
@@ -124,13 +127,14 @@ class StbPhd:
         j = int(np.argmax(gm.weights))
         m_pre, P_pre = gm.means[j, :3], gm.covs[j, :3, :3]
         kl = gaussian_kl(m_pre, P_pre, ref[:3], mdl.R)
-        resid = np.roll(s.resid, -1, axis=0)
-        resid[-1] = m_pre - ref[:3]
-        n = min(s.n + 1, self.window)
+        resid = s.resid.copy()
+        resid[s.n % self.window] = m_pre - ref[:3]
+        n = s.n + 1
         R_t = s.R_t
         fire = self.gamma > 0 and kl > self.kl_threshold
         if fire:
-            R_t = compensation_covariance(s.R_t, resid[-n:], self.gamma, self.floor)
+            R_t = compensation_covariance(s.R_t, resid[: min(n, self.window)], self.gamma,
+                                          self.floor)
             st = replace(st, gm=compensate(gm, ref[:3], R_t, mdl.H, self.gamma))
         est, cov = phd.estimate(st.gm)
         return StbPhdState(st, ref, R_t, resid, n), StepOutput(est, cov, kl, fire, ref[:3])
