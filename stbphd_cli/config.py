@@ -112,9 +112,9 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="run_schema", node=RunSchema)
     for name in FILTERS.names():
-        cs.store(group="schema/filter", name=name, node=FILTERS.get(name).Params)
+        cs.store(name=f"filter_{name}_schema", node=FILTERS.get(name).Params)
     for name in DYNAMICS.names():
-        cs.store(group="schema/dynamics", name=name, node=DYNAMICS.get(name).Params)
+        cs.store(name=f"dynamics_{name}_schema", node=DYNAMICS.get(name).Params)
 
 
 # --- range checks -----------------------------------------------------------------------

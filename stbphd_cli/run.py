@@ -64,6 +64,9 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
     console = console or Console(stderr=True)
     config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
     steps, rows = [], []
+    # One throw-away trial first: it loads the compiled kernels, so that the first real
+    # trial's computation time is not inflated by JIT loading.
+    run_trial(cfg, 0)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=not cfg.progress,
                   transient=True) as bar:

@@ -1,7 +1,7 @@
 # Point-mass CoG dynamics (paper Section 3.1): M r'' = F_grasp + M g with compliant claws
 # following the gripper plan and a smooth seeded asymmetric disturbance force.
 defaults:
-  - /schema/dynamics/point_mass@_here_
+  - /dynamics_point_mass_schema@_here_
   - _self_
 name: point_mass
 grip_freq_hz: 1.5

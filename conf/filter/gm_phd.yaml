@@ -1,7 +1,7 @@
 # Plain GM-PHD (Vo & Ma 2006) with the force as control input: STB-PHD without the
 # reference and compensation.
 defaults:
-  - /schema/filter/gm_phd@_here_
+  - /filter_gm_phd_schema@_here_
   - _self_
 name: gm_phd
 p_survival: 1.0

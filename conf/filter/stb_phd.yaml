@@ -1,6 +1,6 @@
 # STB-PHD (paper Section 3.2, Algorithm 1; our reading in docs/method.md).
 defaults:
-  - /schema/filter/stb_phd@_here_
+  - /filter_stb_phd_schema@_here_
   - _self_
 name: stb_phd
 gamma: ${gamma}

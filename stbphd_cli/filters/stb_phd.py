@@ -10,7 +10,7 @@ docs/method.md; in short, per step t:
 2-4. GM-PHD predict / update, or covariance inflation on a lost step (gm_phd.py).
 5. G_pre = N(m, P): position part of the heaviest component.
 6. D = KL(G_pre || N(r_ref, R)), closed form (gaussian.gaussian_kl).
-7. If gamma > 0 and D > delta_th:
+7. If the F/T sample arrived, gamma > 0 and D > delta_th:
        C   = 1/(n-1) sum_{i in window} e_i e_i^T,  e_i = m_pre,i - r_ref,i   (Cov(G_pre, G_ref))
        R_t = gamma R_{t-1} + (1 - gamma) (C + eps I)                          (R_0 = R)
    and every component j is corrected by a pseudo-measurement r_ref whose gain is weighted
@@ -131,7 +131,9 @@ class StbPhd:
         resid[s.n % self.window] = m_pre - ref[:3]
         n = s.n + 1
         R_t = s.R_t
-        fire = self.gamma > 0 and kl > self.kl_threshold
+        # A lost step brings no new force sample, so the reference is no new information;
+        # correcting with it would shrink the covariance without data (docs/method.md).
+        fire = u is not None and self.gamma > 0 and kl > self.kl_threshold
         if fire:
             R_t = compensation_covariance(s.R_t, resid[: min(n, self.window)], self.gamma,
                                           self.floor)

@@ -1,0 +1,105 @@
+"""End-to-end: the `stbphd` console script as a user types it."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from stbphd_cli.io import read_metadata
+from stbphd_cli.run import TIMING_COLUMNS
+
+EXE = Path(sys.executable).with_name("stbphd")
+
+
+def stbphd(*args, cwd, env=None):
+    return subprocess.run([str(EXE), *args], cwd=cwd, capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=300)
+
+
+def run_dirs(root: Path):
+    return sorted(p.parent for p in root.rglob("summary.parquet"))
+
+
+def test_run_writes_both_parquet_files(tmp_path):
+    r = stbphd("run", "filter=stb_phd", "loss=0.15", "mass=5.74", "trials=3", "progress=false", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (d,) = run_dirs(tmp_path)
+    summary = pd.read_parquet(d / "summary.parquet")
+    steps = pd.read_parquet(d / "trials.parquet")
+    assert len(summary) == 3 and len(steps) == 3 * 100
+    for col in ("ospa_pct", "atcd_pct", "mean_error_cm", "comp_time_s", "set_distance_pct", "nees"):
+        assert summary[col].notna().all(), col
+    assert (summary["mass"] == 5.74).all() and (summary["loss"] == 0.15).all()
+    assert summary["mass_kg"].iloc[0] == 5.74
+    # ~15 % of steps lost, flagged in the per-step log with their data NaN.
+    assert 0.05 < 1 - steps["available"].mean() < 0.3
+    assert steps.loc[~steps["available"], "force_x_n"].isna().all()
+    meta = read_metadata(d / "summary.parquet")
+    assert "loss: 0.15" in meta["stbphd.config"] and meta["stbphd.version"]
+    assert not list(d.glob("*.tmp"))
+    assert "OSPA" in r.stderr  # the rich summary table
+
+
+def test_same_command_gives_identical_data(tmp_path):
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        r = stbphd("run", "trials=2", "progress=false", "sensor.clutter_rate=0.3", cwd=tmp_path / sub)
+        assert r.returncode == 0, r.stderr
+    (a,), (b,) = run_dirs(tmp_path / "a"), run_dirs(tmp_path / "b")
+    for name in ("trials.parquet", "summary.parquet"):
+        da, db = pd.read_parquet(a / name), pd.read_parquet(b / name)
+        da, db = (x.drop(columns=[c for c in TIMING_COLUMNS if c in x]) for x in (da, db))
+        pd.testing.assert_frame_equal(da, db)
+
+
+@pytest.mark.parametrize("arg, needle", [
+    ("loss=1.5", "loss=1.5: must be in [0, 1)"),
+    ("mass=-1", "mass=-1.0: must be > 0"),
+    ("gamma=2", "gamma=2.0: must be in [0, 1]"),
+    ("filter=nope", "filter=nope: unknown option; available: gm_phd, stb_phd"),
+    ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
+    ("loss=abc", "loss=abc"),
+])
+def test_bad_input_is_one_line_exit_2_and_no_run_dir(tmp_path, arg, needle):
+    r = stbphd("run", arg, cwd=tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_bad_job_in_a_sweep_stops_before_the_first_job(tmp_path):
+    r = stbphd("run", "-m", "loss=0.1,1.5", "trials=1", cwd=tmp_path)
+    assert r.returncode == 2 and "loss=1.5" in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_multirun_sweeps_the_grid(tmp_path):
+    r = stbphd("run", "-m", "loss=0.05,0.15", "mass=5.25,5.74", "trials=1", "progress=false", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    dirs = run_dirs(tmp_path)
+    assert len(dirs) == 4
+    got = {tuple(pd.read_parquet(d / "summary.parquet")[["loss", "mass"]].iloc[0]) for d in dirs}
+    assert got == {(0.05, 5.25), (0.05, 5.74), (0.15, 5.25), (0.15, 5.74)}
+
+
+def test_cfg_help_version_and_completion(tmp_path):
+    r = stbphd("run", "--cfg", "job", "gamma=0.3", cwd=tmp_path)
+    assert r.returncode == 0 and "gamma: 0.3" in r.stdout
+    r = stbphd("run", "--help", cwd=tmp_path)
+    assert "filter: gm_phd, stb_phd" in r.stdout
+    r = stbphd("--version", cwd=tmp_path)
+    assert r.stdout.startswith("stbphd ")
+    r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd run filter=g"})
+    assert "filter=gm_phd" in r.stdout.split()
+    r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd r"})
+    assert r.stdout.split() == ["run"]
+    r = stbphd("run", "-sc", "install=bash", cwd=tmp_path)
+    assert "complete" in r.stdout and "stbphd" in r.stdout
+    assert not any(tmp_path.iterdir())
+    r = stbphd("nope", cwd=tmp_path)
+    assert r.returncode == 2 and "available: run" in r.stderr

@@ -1,0 +1,62 @@
+"""Metrics against brute force and hand-computed values."""
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stbphd_cli.metrics import atcd, nees, ospa, set_distance
+
+
+def ospa_brute(X, Y, c, p):
+    m, n = len(X), len(Y)
+    if m == 0 and n == 0:
+        return 0.0
+    if m > n:
+        X, Y, m, n = Y, X, n, m
+    best = min(sum(min(c, np.linalg.norm(X[i] - Y[pi[i]])) ** p for i in range(m))
+               for pi in itertools.permutations(range(n)))
+    return ((best + c**p * (n - m)) / n) ** (1 / p)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 5), st.integers(0, 5), st.floats(0.1, 3.0), st.sampled_from([1.0, 2.0, 3.0]),
+       st.integers(0, 10_000))
+def test_ospa_equals_brute_force(m, n, c, p, seed):
+    rng = np.random.default_rng(seed)
+    X, Y = rng.normal(size=(m, 3)), rng.normal(size=(n, 3))
+    assert ospa(X, Y, c, p) == pytest.approx(ospa_brute(X, Y, c, p), rel=1e-12, abs=1e-12)
+
+
+def test_ospa_special_cases():
+    x = np.zeros((1, 3))
+    assert ospa(x, np.array([[0.03, 0.04, 0.0]]), c=1.0) == pytest.approx(0.05)
+    assert ospa(x, np.array([[3.0, 4.0, 0.0]]), c=1.0) == 1.0
+    assert ospa(np.zeros((0, 3)), x, c=0.05) == 0.05
+    assert ospa(np.zeros((0, 3)), np.zeros((0, 3)), c=0.05) == 0.0
+
+
+def test_set_distance_by_hand():
+    A = np.array([[0.0, 0.0], [1.0, 0.0]])
+    B = np.array([[0.0, 1.0]])
+    # d(a1,B)=1, d(a2,B)=sqrt2; d(b,A)=1 -> ((1+2)/2 + 1)^(1/2)
+    assert set_distance(A, B, 2.0) == pytest.approx(np.sqrt(2.5))
+    assert np.isnan(set_distance(np.zeros((0, 2)), B))
+
+
+def test_atcd_ignores_constant_offset_and_sees_drift():
+    t = np.linspace(0, 1, 50)[:, None]
+    truth = np.hstack([t, 0 * t, t**2])
+    assert atcd(truth + 0.01, truth, 5) == pytest.approx(0.0, abs=1e-15)
+    drift = truth + np.hstack([0.1 * t, 0 * t, 0 * t])
+    assert atcd(drift, truth, 5) == pytest.approx(0.1 * (t[5, 0] - t[0, 0]))
+
+
+def test_nees_of_a_consistent_estimator_is_the_dimension():
+    rng = np.random.default_rng(0)
+    P = np.diag([1.0, 2.0, 0.5])
+    truth = np.zeros((100_000, 3))
+    est = rng.multivariate_normal(np.zeros(3), P, size=truth.shape[0])
+    assert nees(est, np.broadcast_to(P, (truth.shape[0], 3, 3)), truth) == pytest.approx(3.0, rel=0.02)
