@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import sys
-from importlib import resources
 from pathlib import Path
 
 from stbphd_cli import __version__
@@ -31,15 +30,13 @@ EXIT_USAGE = 2
 
 
 def config_dir() -> str:
-    """The Hydra config directory: the package's stbphd_cli.conf (the top-level conf/ of the
-    source tree, installed inside the wheel)."""
-    try:
-        path = Path(str(resources.files("stbphd_cli.conf")))
-        if (path / "config.yaml").is_file():
-            return str(path)
-    except ModuleNotFoundError:
-        pass
-    return str(Path(__file__).resolve().parent.parent / "conf")
+    """The Hydra config directory: stbphd_cli/conf inside an installed wheel, else the
+    top-level conf/ of the source tree (an editable install)."""
+    pkg = Path(__file__).resolve().parent
+    for d in (pkg / "conf", pkg.parent / "conf"):
+        if (d / "config.yaml").is_file():
+            return str(d)
+    raise FileNotFoundError(f"no Hydra config directory in {pkg} or {pkg.parent}")
 
 
 def fail(message: str) -> int:

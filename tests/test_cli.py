@@ -103,3 +103,21 @@ def test_cfg_help_version_and_completion(tmp_path):
     assert not any(tmp_path.iterdir())
     r = stbphd("nope", cwd=tmp_path)
     assert r.returncode == 2 and "available: run" in r.stderr
+
+
+@pytest.mark.slow
+def test_installed_wheel_runs_outside_the_repo(tmp_path):
+    """The wheel carries conf/: install it (deps from this venv) and run from elsewhere."""
+    repo = Path(__file__).resolve().parent.parent
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                    "--target", str(target), str(repo)], check=True, capture_output=True, timeout=300)
+    work = tmp_path / "work"
+    work.mkdir()
+    code = "import sys; from stbphd_cli.cli import main; sys.exit(main(sys.argv[1:]))"
+    r = subprocess.run([sys.executable, "-c", code, "run", "trials=1", "progress=false", "meat=pork_5_25"],
+                       cwd=work, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "PYTHONPATH": str(target)})
+    assert r.returncode == 0, r.stderr
+    (d,) = run_dirs(work)
+    assert pd.read_parquet(d / "summary.parquet")["meat"].iloc[0] == "pork_5_25"
