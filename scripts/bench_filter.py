@@ -19,6 +19,7 @@ from threadpoolctl import threadpool_limits
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
 from stbphd_cli.filters.base import run_filter
+from stbphd_cli.run import warm_up
 from stbphd_cli.scenario import sense, simulate, trial_rngs
 from stbphd_cli.trial import build_filter, prior, run_trial
 
@@ -37,7 +38,7 @@ def main() -> None:
     filt, model = build_filter(cfg, truth.meat.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     n = meas.available.size
-    run_trial(cfg, 0)  # warm-up (imports, caches)
+    warm_up(cfg)  # loads the compiled kernels
     step_us, trial_ms = [], []
     for r in range(args.repeats):
         trace = run_filter(filt, model, meas, m0, P0)

@@ -59,14 +59,21 @@ def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) 
     return pd.DataFrame(cols)
 
 
+def warm_up(cfg: DictConfig) -> None:
+    """One throw-away trial: it loads the compiled kernels, so that no timed trial includes
+    JIT loading. A zero KL threshold makes STB-PHD's compensation path run too."""
+    warm = cfg.copy()
+    if "kl_threshold" in warm.filter:
+        warm.filter.kl_threshold = 0.0
+    run_trial(warm, 0)
+
+
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
     """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary."""
     console = console or Console(stderr=True)
     config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
     steps, rows = [], []
-    # One throw-away trial first: it loads the compiled kernels, so that the first real
-    # trial's computation time is not inflated by JIT loading.
-    run_trial(cfg, 0)
+    warm_up(cfg)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=not cfg.progress,
                   transient=True) as bar:
