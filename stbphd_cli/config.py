@@ -190,4 +190,7 @@ def validate(cfg: DictConfig) -> list[str]:
             good = False
         if not good:
             errors.append(f"{key}={_fmt(value)}: must be {allowed}")
+    angles = cfg.meat.claw_angles_deg
+    if angles is not None and len(angles) != cfg.meat.claws:
+        errors.append(f"meat.claw_angles_deg={_fmt(angles)}: must have meat.claws={cfg.meat.claws} angles (or be null)")
     return errors
