@@ -1,8 +1,12 @@
 """Gaussian-mixture PHD filter with a control input (Vo & Ma, "The Gaussian mixture
 probability hypothesis density filter", IEEE TSP 54(11), 2006), the core of STB-PHD.
 
-Prediction (survival p_S, static birth b):
+Prediction (survival p_S, birth b):
     D_{t|t-1}(x) = p_S sum_j w_j N(x; F m_j + B u, F P_j F^T + Q) + b(x)
+The target (the cut) is present throughout, so birth serves only to re-acquire a lost
+track: b = w_b N(x; a, P_b) is added only while the total weight is below the extraction
+threshold, at the last belief a (the heaviest component, else the prior) -- a broad
+re-acquisition component rather than a static birth far from the moving cut.
 Update with observation set Z (detection p_D, Poisson clutter of intensity kappa):
     D_t(x) = (1 - p_D) D_{t|t-1}(x)
              + sum_{z in Z} sum_j  p_D w_j q_j(z) / (kappa + p_D sum_i w_i q_i(z)) N(x; m_j|z, P_j+)
@@ -37,7 +41,7 @@ class GmPhdParams:
     missing_accel_std: float = 0.05  # m/s^2, sigma_miss: covariance inflation of a lost step
     init_pos_std_cm: float = 0.5  # prior std of the CoG at grasp
     init_vel_std_cm_s: float = 0.5
-    birth_weight: float = 1e-3  # 0 disables birth
+    birth_weight: float = 1e-3  # re-acquisition birth weight; 0 disables birth
     birth_pos_std_cm: float = 5.0
     birth_vel_std_cm_s: float = 5.0
     prune_threshold: float = 1e-5
@@ -64,14 +68,17 @@ GMPHD_CHECKS: list = [
 ]
 
 
+NO_BIRTH = (np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
+
+
 @dataclass(frozen=True)
 class PhdState:
-    """The posterior intensity `gm`, the birth intensity `birth` (placed at the prior) and
-    the last received control `last_u` (3,), held over lost steps."""
+    """The posterior intensity `gm`, the last received control `last_u` (3,), held over lost
+    steps, and the re-acquisition anchor (6,): the last heaviest component's mean."""
 
     gm: GaussianMixture
-    birth: GaussianMixture
     last_u: np.ndarray
+    anchor: np.ndarray
 
 
 def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
@@ -118,25 +125,25 @@ class GmPhd:
 
     def init(self, m0: np.ndarray, P0: np.ndarray) -> PhdState:
         gm = GaussianMixture(np.ones(1), m0[None, :].copy(), P0[None, :, :].copy())
-        if self.birth_weight > 0:
-            birth = GaussianMixture(np.array([self.birth_weight]), m0[None, :].copy(),
-                                    self.birth_cov[None, :, :])
-        else:
-            birth = GaussianMixture(np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
         # Before the first F/T sample the best control guess is "held against gravity": u = 0.
-        return PhdState(gm, birth, np.zeros(3))
+        return PhdState(gm, np.zeros(3), m0.copy())
 
     def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
-        """Surviving components moved by the model with control u; birth appended. u = None:
-        a lost step, so hold the last control and inflate by Q_missing."""
-        mdl = self.model
+        """Surviving components moved by the model with control u; re-acquisition birth if
+        the track is lost. u = None: a lost step, so hold the last control and inflate by
+        Q_missing."""
+        mdl, gm = self.model, s.gm
         Q = mdl.Q if u is not None else mdl.Q + self.Q_missing
         u_eff = s.last_u if u is None else u
-        b = s.birth
-        gm = GaussianMixture(*gm_phd_predict(s.gm.weights, s.gm.means, s.gm.covs, mdl.F, Q,
-                                             mdl.B @ u_eff, self.p_survival, b.weights,
-                                             b.means, b.covs))
-        return PhdState(gm, b, u_eff)
+        # The mixture is kept sorted heaviest first (reduce), so row 0 is the last belief.
+        anchor = gm.means[0] if gm.size else s.anchor
+        if self.birth_weight > 0 and gm.weights.sum() < self.extract_threshold:
+            birth = (np.array([self.birth_weight]), anchor[None, :].copy(), self.birth_cov[None])
+        else:
+            birth = NO_BIRTH
+        gm = GaussianMixture(*gm_phd_predict(gm.weights, gm.means, gm.covs, mdl.F, Q,
+                                             mdl.B @ u_eff, self.p_survival, *birth))
+        return PhdState(gm, u_eff, anchor)
 
     def update(self, s: PhdState, Z: np.ndarray) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3), then reduction."""
