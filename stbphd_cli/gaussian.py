@@ -309,3 +309,28 @@ def gm_phd_update(w, m, P, Z, H, R, p_d, kappa):
         m_out[a:a + J] = m_det[i]
         P_out[a:a + J] = P_upd
     return w_out, m_out, P_out
+
+
+def trajectory_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
+                       Bu: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Prediction of a Gaussian over a trajectory window [x_{k-l+1}, ..., x_k] (l n,)
+    (Garcia-Fernandez et al. 2020): append x_{k+1} = F x_k + B u + w, i.e.
+
+        m' = [m; F m_k + B u],   P' = [[P, P_{:,k} F^T], [F P_{k,:}, F P_kk F^T + Q]],
+
+    then marginalise the oldest state if the window would exceed `window` states."""
+    n = F.shape[0]
+    col = P[:, -n:]
+    m_new = np.concatenate([m, F @ m[-n:] + Bu])
+    P_new = np.block([[P, col @ F.T], [F @ col.T, F @ P[-n:, -n:] @ F.T + Q]])
+    if m_new.size > window * n:
+        m_new, P_new = m_new[n:], P_new[n:, n:]
+    return m_new, 0.5 * (P_new + P_new.T)
+
+
+def last_state_selector(H: np.ndarray, length: int) -> np.ndarray:
+    """H_traj = [0 ... 0 H]: observe the last of `length` states (d, length n)."""
+    d, n = H.shape
+    out = np.zeros((d, length * n))
+    out[:, -n:] = H
+    return out

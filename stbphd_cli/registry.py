@@ -43,4 +43,5 @@ def load_plugins() -> None:
     """Import the modules that register themselves (kept explicit: no entry-point magic)."""
     from stbphd_cli import dropout  # noqa: F401
     from stbphd_cli.dynamics import point_mass  # noqa: F401
-    from stbphd_cli.filters import gm_phd, stb_phd  # noqa: F401
+    from stbphd_cli.filters import (gm_phd, kalman, lmb, phd_ha, smc_phd, starting_point,  # noqa: F401
+                                    stb_phd, tpmbm)

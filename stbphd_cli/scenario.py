@@ -16,7 +16,7 @@ from stbphd_cli.gripper import GripperPlan, build_plan
 from stbphd_cli.meat import GRAVITY, MeatCut, build_meat
 from stbphd_cli.registry import DROPOUT, DYNAMICS
 
-STREAMS = ("meat", "dynamics", "sensor", "dropout", "filter")
+STREAMS = ("meat", "dynamics", "sensor", "dropout", "filter", "particles")
 
 
 def trial_rngs(seed: int, trial: int) -> dict[str, np.random.Generator]:

@@ -40,7 +40,7 @@ def run_trial(cfg: DictConfig, trial: int) -> tuple[Truth, Measurements, Trace, 
     meas = sense(truth, cfg, rngs)
     filt, model = build_filter(cfg, truth.meat.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
-    trace = run_filter(filt, model, meas, m0, P0)
+    trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
     mc = cfg.metrics
     summary, per_step = metrics.summarize(trace.est, trace.n_est, trace.est_cov, truth.cog[1:],
                                 float(mc.ospa_c_cm) / 100, float(mc.ospa_p), int(mc.atcd_window))

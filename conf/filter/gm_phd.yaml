@@ -1,21 +1,11 @@
 # Plain GM-PHD (Vo & Ma 2006) with the force as control input: STB-PHD without the
-# reference and compensation.
+# physics reference and the compensation.
+# Defaults not listed here come from the schema (stbphd_cli/filters/gm_phd.py or
+# gm_phd.py); `stbphd run filter=gm_phd --cfg job` shows them all.
 defaults:
   - /filter_gm_phd_schema@_here_
   - _self_
 name: gm_phd
-p_survival: 1.0
 p_detect: ${sensor.p_detect}
 clutter_rate: ${sensor.clutter_rate}
 workspace_cm: ${sensor.workspace_cm}
-accel_std: 0.01
-missing_accel_std: 0.05
-init_pos_std_cm: 0.5
-init_vel_std_cm_s: 0.5
-birth_weight: 1.0e-3
-birth_pos_std_cm: 5.0
-birth_vel_std_cm_s: 5.0
-prune_threshold: 1.0e-5
-merge_threshold: 4.0
-max_components: 30
-extract_threshold: 0.5

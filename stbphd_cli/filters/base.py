@@ -32,7 +32,9 @@ NAN33 = np.full((3, 3), np.nan)
 class Filter(Protocol):
     """A filter holds frozen hyperparameters; its state is a frozen dataclass of arrays."""
 
-    def init(self, m0: np.ndarray, P0: np.ndarray) -> Any: ...
+    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> Any:
+        """The prior state; `rng` seeds filters that sample (only smc_phd)."""
+        ...
 
     def step(self, state: Any, u: np.ndarray | None, Z: np.ndarray) -> tuple[Any, StepOutput]:
         """One time step. u (3,) is the control (None when the F/T sample was lost, in which
@@ -59,15 +61,37 @@ class Trace:
         return self.est[:, 0, :]
 
 
+def check_stream(meas: Measurements) -> None:
+    """Refuse a malformed stream with a message naming what is wrong (ValueError)."""
+    n = meas.available.shape[0]
+    shapes = {"force": (meas.force, (n, 3)), "torque": (meas.torque, (n, 3)),
+              "n_obs": (meas.n_obs, (n,)), "detected": (meas.detected, (n,))}
+    for name, (arr, shape) in shapes.items():
+        if arr.shape != shape:
+            raise ValueError(f"measurements.{name} has shape {arr.shape}, expected {shape}")
+    if meas.obs.ndim != 3 or meas.obs.shape[0] != n or meas.obs.shape[2] != 3:
+        raise ValueError(f"measurements.obs has shape {meas.obs.shape}, expected ({n}, M, 3)")
+    bad = ~np.isfinite(meas.force[meas.available]).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(meas.available)[bad][0])
+        raise ValueError(f"measurements.force is not finite at available step {k + 1}")
+    if (meas.n_obs < 0).any() or (meas.n_obs > meas.obs.shape[1]).any():
+        raise ValueError("measurements.n_obs out of range of measurements.obs")
+    for k in np.flatnonzero(meas.n_obs):
+        if not np.isfinite(meas.obs[k, : meas.n_obs[k]]).all():
+            raise ValueError(f"measurements.obs is not finite at step {k + 1}")
+
+
 def run_filter(filt: Filter, model: LinearModel, meas: Measurements, m0: np.ndarray,
-               P0: np.ndarray) -> Trace:
+               P0: np.ndarray, rng: np.random.Generator | None = None) -> Trace:
     """Drive `filt` over the stream; time only the filter's own work."""
+    check_stream(meas)
     n = meas.available.shape[0]
     u_all = control_input(meas.force, model.mass)
     outs: list[StepOutput] = []
     clock = time.perf_counter
     t0 = clock()
-    state = filt.init(m0, P0)
+    state = filt.init(m0, P0, rng)
     for k in range(n):
         u = u_all[k] if meas.available[k] else None
         state, out = filt.step(state, u, meas.observations(k))

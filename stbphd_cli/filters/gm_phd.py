@@ -123,7 +123,7 @@ class GmPhd:
 
     # --- the recursion -------------------------------------------------------------------
 
-    def init(self, m0: np.ndarray, P0: np.ndarray) -> PhdState:
+    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> PhdState:
         gm = GaussianMixture(np.ones(1), m0[None, :].copy(), P0[None, :, :].copy())
         # Before the first F/T sample the best control guess is "held against gravity": u = 0.
         return PhdState(gm, np.zeros(3), m0.copy())
@@ -145,11 +145,12 @@ class GmPhd:
                                              mdl.B @ u_eff, self.p_survival, *birth))
         return PhdState(gm, u_eff, anchor)
 
-    def update(self, s: PhdState, Z: np.ndarray) -> PhdState:
-        """GM-PHD measurement update with the observation set Z (M, 3), then reduction."""
+    def update(self, s: PhdState, Z: np.ndarray, R: np.ndarray | None = None) -> PhdState:
+        """GM-PHD measurement update with the observation set Z (M, 3) under observation
+        covariance R (default: the model's), then reduction."""
         gm, mdl = s.gm, self.model
-        gm = GaussianMixture(*gm_phd_update(gm.weights, gm.means, gm.covs, Z, mdl.H, mdl.R,
-                                            self.p_detect, self.kappa))
+        gm = GaussianMixture(*gm_phd_update(gm.weights, gm.means, gm.covs, Z, mdl.H,
+                                            mdl.R if R is None else R, self.p_detect, self.kappa))
         return replace(s, gm=self.reduce(gm))
 
     def reduce(self, gm: GaussianMixture) -> GaussianMixture:

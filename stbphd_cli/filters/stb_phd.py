@@ -108,7 +108,7 @@ class StbPhd:
         return cls(GmPhd.build(p, model), float(p.gamma), float(p.kl_threshold),
                    int(p.window), p.reference == "one_step", float(p.cov_floor_cm2) * 1e-4)
 
-    def init(self, m0: np.ndarray, P0: np.ndarray) -> StbPhdState:
+    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> StbPhdState:
         return StbPhdState(self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(),
                            np.zeros((self.window, 3)), 0)
 
