@@ -27,6 +27,22 @@ def ospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
     return float(((D[rows, cols].sum() + c**p * (n - m)) / n) ** (1.0 / p))
 
 
+def gospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
+    """Generalised OSPA with alpha = 2 (Rahmathullah, Garcia-Fernandez & Svensson, FUSION
+    2017), unnormalised:
+
+        d = ( min_gamma sum_{(i,j) in gamma} |x_i - y_j|^p + c^p / 2 (|X| + |Y| - 2 |gamma|) )^(1/p)
+
+    over partial assignments gamma of pairs closer than c; equivalently the optimal full
+    assignment on min(c, d)^p plus c^p / 2 per unmatched point."""
+    m, n = X.shape[0], Y.shape[0]
+    if m == 0 or n == 0:
+        return float((c**p / 2 * (m + n)) ** (1.0 / p))
+    D = np.minimum(c, np.linalg.norm(X[:, None, :] - Y[None, :, :], axis=-1)) ** p
+    rows, cols = linear_sum_assignment(D)
+    return float((D[rows, cols].sum() + c**p / 2 * abs(m - n)) ** (1.0 / p))
+
+
 def ospa_series(est: np.ndarray, n_est: np.ndarray, truth: np.ndarray, c: float,
                 p: float = 2.0) -> np.ndarray:
     """Per-step OSPA between the estimated sets est[k, :n_est[k]] (N, K, 3) and the
