@@ -100,6 +100,7 @@ def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np
     err = errors(first, truth)
     have = np.isfinite(err)
     o = ospa_series(est, n_est, truth, c, p)
+    g = np.array([gospa(est[k, : n_est[k]], truth[k : k + 1], c, p) for k in range(truth.shape[0])])
     pts = est[np.isfinite(est).all(axis=-1)]
     sd = set_distance(pts, truth, p)
     a = atcd(first, truth, window)
@@ -110,6 +111,7 @@ def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np
     return {
         "ospa_cm": float(o.mean()) * cm,
         "ospa_pct": float(o.mean()) / c * 100.0,
+        "gospa_cm": float(g.mean()) * cm,
         "set_distance_cm": sd * cm,
         "set_distance_pct": sd / c * 100.0,
         "atcd_cm": a * cm,

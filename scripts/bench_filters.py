@@ -1,0 +1,90 @@
+"""Benchmark every registered filter on one measurement stream, and our GM-PHD / STB-PHD
+against Stone Soup's GM-PHD measured in the same run.
+
+Prints a Markdown table: median filter time per step on a loss-free stream (of --repeats runs of the whole
+100-step stream; kernels warmed up first), without clutter and with 3 clutter points per
+scan. Targets (issue 4): ours <= 1/50 of Stone Soup's time without clutter, <= 1/20 with.
+
+    .venv/bin/python scripts/bench_filters.py [--repeats 5]
+Stone Soup comes from the test-only extra: pip install -e '.[crosscheck]'.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from threadpoolctl import threadpool_limits
+
+from stbphd_cli.cli import config_dir
+from stbphd_cli.config import register_configs
+from stbphd_cli.filters.base import run_filter
+from stbphd_cli.registry import FILTERS
+from stbphd_cli.run import warm_up
+from stbphd_cli.scenario import sense, simulate, trial_rngs
+from stbphd_cli.trial import build_filter, prior
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+
+def stream(clutter: float, name: str):
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("config", overrides=[f"filter={name}", f"sensor.clutter_rate={clutter}", "loss=0"])
+    rngs = trial_rngs(0, 0)
+    truth = simulate(cfg, rngs)
+    meas = sense(truth, cfg, rngs)
+    filt, model = build_filter(cfg, truth.meat.mass)
+    m0, P0 = prior(cfg, truth, rngs["filter"])
+    return cfg, filt, model, meas, m0, P0
+
+
+def per_step_us(fn, n: int, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) / n * 1e6)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    register_configs()
+    try:
+        from stonesoup_ref import stonesoup_gm_phd
+    except ImportError:
+        stonesoup_gm_phd = None
+    results: dict[str, dict[float, float]] = {}
+    for clutter in (0.0, 3.0):
+        for name in FILTERS.names():
+            cfg, filt, model, meas, m0, P0 = stream(clutter, name)
+            warm_up(cfg)
+            n = meas.available.size
+            results.setdefault(name, {})[clutter] = per_step_us(
+                lambda: run_filter(filt, model, meas, m0, P0), n, args.repeats)
+        if stonesoup_gm_phd is not None:
+            cfg, filt, model, meas, m0, P0 = stream(clutter, "gm_phd")
+            run = lambda: stonesoup_gm_phd(model, meas, m0, P0, filt.p_detect, filt.kappa,  # noqa: E731
+                                           filt.merge_threshold, filt.max_components, filt.prune_threshold)
+            run()
+            results.setdefault("stonesoup_gm_phd", {})[clutter] = per_step_us(run, meas.available.size, args.repeats)
+    ss = results.get("stonesoup_gm_phd")
+    print(f"median time per step, us ({args.repeats} repeats of a 100-step stream)\n")
+    print("| filter | no clutter | 3 clutter/scan | Stone Soup / ours, no clutter | with clutter |")
+    print("|---|---|---|---|---|")
+    for name, r in results.items():
+        ratio = ("", "")
+        if ss and name in ("gm_phd", "stb_phd"):
+            ratio = (f"{ss[0.0] / r[0.0]:.0f}x", f"{ss[3.0] / r[3.0]:.0f}x")
+        print(f"| {name} | {r[0.0]:.1f} | {r[3.0]:.1f} | {ratio[0]} | {ratio[1]} |")
+
+
+if __name__ == "__main__":
+    with threadpool_limits(1):
+        main()
