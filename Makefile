@@ -20,6 +20,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_filter.py
+	$(BIN)/python scripts/bench_filters.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -59,7 +59,7 @@ def test_same_command_gives_identical_data(tmp_path):
     ("loss=1.5", "loss=1.5: must be in [0, 1)"),
     ("mass=-1", "mass=-1.0: must be > 0"),
     ("gamma=2", "gamma=2.0: must be in [0, 1]"),
-    ("filter=nope", "filter=nope: unknown option; available: gm_phd, stb_phd"),
+    ("filter=nope", "filter=nope: unknown option; available: gm_phd, kf, lmb, phd_ha, smc_phd, starting_point, stb_phd, tpmbm, ukf"),
     ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
     ("loss=abc", "loss=abc"),
 ])
@@ -91,7 +91,7 @@ def test_cfg_help_version_and_completion(tmp_path):
     r = stbphd("run", "--cfg", "job", "gamma=0.3", cwd=tmp_path)
     assert r.returncode == 0 and "gamma: 0.3" in r.stdout
     r = stbphd("run", "--help", cwd=tmp_path)
-    assert "filter: gm_phd, stb_phd" in r.stdout
+    assert "filter: gm_phd, kf, lmb, phd_ha, smc_phd, starting_point, stb_phd, tpmbm, ukf" in r.stdout
     r = stbphd("--version", cwd=tmp_path)
     assert r.stdout.startswith("stbphd ")
     r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd run filter=g"})
