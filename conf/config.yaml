@@ -10,6 +10,7 @@ defaults:
   - filter: stb_phd
   - dropout: bernoulli
   - sensor: ft_camera
+  - source: simulator
   - experiment: null
 
 loss: 0.05        # F/T data-loss rate, in [0, 1)

@@ -19,13 +19,15 @@ from stbphd_cli import __version__
 USAGE = """usage: stbphd <command> [args]
 
 commands:
-  run        run trials of a filter on simulated grasps (Hydra app; `stbphd run --help`)
+  run        run trials of a filter on simulated grasps or a recording (Hydra app;
+             `stbphd run --help`)
+  export     write one trial of a simulated run as a recording (`stbphd export --help`)
 
 options:
   --version  print the version and exit
   -h, --help this message
 """
-COMMANDS = ("run",)
+COMMANDS = ("run", "export")
 EXIT_USAGE = 2
 
 
@@ -97,6 +99,10 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                 if errors:
                     where = f" (job {' '.join(job)})" if multirun else ""
                     return "; ".join(errors) + where
+                if cfg.source.name == "recording":
+                    from stbphd_cli.recording import load
+
+                    load(cfg.recording, cfg)  # RecordingError: the file's problem, on one line
     except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
         return _one_line(e)
     return None
@@ -122,6 +128,33 @@ def run(argv: list[str]) -> int:
     sys.argv = [sys.argv[0], *argv]
     app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
     app()
+    return 0
+
+
+def export(argv: list[str]) -> int:
+    import argparse
+
+    from stbphd_cli.export import FORMATS, bag_overrides
+    from stbphd_cli.export import export as write
+    from stbphd_cli.recording import RecordingError
+
+    ap = argparse.ArgumentParser(prog="stbphd export", description="Write one trial of a simulated "
+                                 "run as a recording (schema: docs/recordings.md).")
+    ap.add_argument("run_dir", type=Path, help="a run directory holding trials.parquet and summary.parquet")
+    ap.add_argument("--trial", type=int, default=0)
+    ap.add_argument("--format", choices=FORMATS, default="csv")
+    ap.add_argument("--out", type=Path, required=True, help="output file (a bag: a folder)")
+    args = ap.parse_args(argv)
+    try:
+        out = write(args.run_dir, args.trial, args.format, args.out)
+        print(f"wrote {out}")
+        if args.format == "rosbag":
+            print("run it with: stbphd run source=recording recording.path=" + str(out) + " "
+                  + " ".join(bag_overrides(args.run_dir, args.trial)))
+    except RecordingError as e:
+        return fail(str(e))
+    except ImportError:
+        return fail("--format rosbag needs the optional extra: pip install 'stbphd[ros]'")
     return 0
 
 
@@ -152,4 +185,6 @@ def main(argv: list[str] | None = None) -> int:
         return complete(argv)
     if argv[0] == "run":
         return run(argv[1:])
+    if argv[0] == "export":
+        return export(argv[1:])
     return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")

@@ -80,6 +80,34 @@ class GripperSchema:
 
 
 @dataclass
+class SourceSchema:
+    """Where the measurements come from: `simulator` or `recording`."""
+
+    name: str = "simulator"
+
+
+@dataclass
+class RecordingSchema:
+    """A recorded log (stbphd_cli/recording.py has the column schema)."""
+
+    path: Optional[str] = None
+    format: str = "auto"  # auto (by extension), csv, parquet, rosbag
+    wrench_topic: str = "/ft_sensor/wrench"  # geometry_msgs/WrenchStamped (bags)
+    cog_topic: Optional[str] = None  # geometry_msgs/PointStamped; null = CoG from the wrench
+    truth_topic: Optional[str] = None  # geometry_msgs/PointStamped ground truth
+    force_sign: float = 1.0  # +1: columns are the force on the cut; -1: raw sensor reading
+    sensor_rotation_rpy_deg: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    sensor_offset_cm: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # from grip_*
+    cog_along_force_cm: float = 0.0  # unobservable CoG offset along the force (wrench CoG)
+    tare_s: float = 0.0  # > 0: the first tare_s seconds are the unloaded gripper (bias)
+    resample: bool = False  # interpolate irregular samples onto the tau grid instead of refusing
+    # Initial state [x, y, z, vx, vy, vz] (m, m/s) at prior_t (s), if the file has no prior_*
+    # columns (e.g. a bag); null = start from the first row's CoG and the lift speed.
+    prior_state: Optional[List[float]] = None
+    prior_t: Optional[float] = None
+
+
+@dataclass
 class MetricsSchema:
     ospa_c_cm: float = 5.0  # OSPA cut-off c; percentages are of c
     ospa_p: float = 2.0  # OSPA order p
@@ -95,6 +123,8 @@ class RunSchema:
     sensor: SensorSchema = field(default_factory=SensorSchema)
     gripper: GripperSchema = field(default_factory=GripperSchema)
     metrics: MetricsSchema = field(default_factory=MetricsSchema)
+    source: SourceSchema = field(default_factory=SourceSchema)
+    recording: RecordingSchema = field(default_factory=RecordingSchema)
     # Shorthands interpolated into the groups.
     loss: float = 0.05
     mass: Optional[float] = None
@@ -160,6 +190,12 @@ CHECKS: list[Check] = [
     ("dropout.rate", lambda v: 0 <= v < 1, "in [0, 1)"),
     ("dropout.burst_len", lambda v: v >= 1, ">= 1 (steps)"),
     ("gripper.waypoints_cm", lambda v: len(v) >= 2 and all(len(p) == 2 for p in v), ">= 2 [x, y] points"),
+    ("source.name", lambda v: v in ("simulator", "recording"), "simulator or recording"),
+    ("recording.format", lambda v: v in ("auto", "csv", "parquet", "rosbag"), "auto, csv, parquet or rosbag"),
+    ("recording.force_sign", lambda v: v in (1.0, -1.0), "1 or -1"),
+    ("recording.sensor_rotation_rpy_deg", lambda v: len(v) == 3, "3 angles"),
+    ("recording.sensor_offset_cm", lambda v: len(v) == 3, "3 coordinates"),
+    ("recording.tare_s", *_nonneg),
     ("metrics.ospa_c_cm", *_pos),
     ("metrics.ospa_p", lambda v: v >= 1, ">= 1"),
     ("metrics.atcd_window", lambda v: v >= 1, ">= 1"),
@@ -190,6 +226,8 @@ def validate(cfg: DictConfig) -> list[str]:
             good = False
         if not good:
             errors.append(f"{key}={_fmt(value)}: must be {allowed}")
+    if cfg.source.name == "recording" and not cfg.recording.path:
+        errors.append("recording.path=None: must name a recording file (CSV, Parquet or ROS 2 bag)")
     angles = cfg.meat.claw_angles_deg
     if angles is not None and len(angles) != cfg.meat.claws:
         errors.append(f"meat.claw_angles_deg={_fmt(angles)}: must have meat.claws={cfg.meat.claws} angles (or be null)")

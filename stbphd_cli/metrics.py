@@ -43,14 +43,6 @@ def gospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
     return float((D[rows, cols].sum() + c**p / 2 * abs(m - n)) ** (1.0 / p))
 
 
-def ospa_series(est: np.ndarray, n_est: np.ndarray, truth: np.ndarray, c: float,
-                p: float = 2.0) -> np.ndarray:
-    """Per-step OSPA between the estimated sets est[k, :n_est[k]] (N, K, 3) and the
-    one-point true sets truth[k] (N, 3): (N,)."""
-    return np.array([ospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
-                     for k in range(truth.shape[0])])
-
-
 def set_distance(A: np.ndarray, B: np.ndarray, p: float = 2.0) -> float:
     """The paper's trajectory-set distance (Section 4.2.1, printed as "OSPA"):
 
@@ -95,19 +87,33 @@ def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float
 def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np.ndarray,
               c: float, p: float, window: int) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Every per-trial metric (distances in cm, percentages of the OSPA cut-off c, given in
-    m), and the per-step error and OSPA (cm)."""
+    m), and the per-step error and OSPA (cm). Steps whose truth is NaN (a recording without
+    ground truth there) are not scored; with no truth at all every metric is NaN."""
+    scored = np.isfinite(truth).all(axis=1)
     first = est[:, 0, :]
     err = errors(first, truth)
+    o = np.full(truth.shape[0], np.nan)
+    g = np.full(truth.shape[0], np.nan)
+    for k in np.flatnonzero(scored):
+        o[k] = ospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
+        g[k] = gospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
+    if not scored.any():
+        nan = float("nan")
+        keys = ("ospa_cm", "ospa_pct", "gospa_cm", "set_distance_cm", "set_distance_pct", "atcd_cm",
+                "atcd_pct", "mean_error_cm", "rmse_cm", "track_loss", "nees")
+        return {k: nan for k in keys}, {"error_cm": err * 100.0, "ospa_cm": o}
+    est, n_est, est_cov, truth, first, err = (a[scored] for a in (est, n_est, est_cov, truth, first, err))
+    o, g = o[scored], g[scored]
     have = np.isfinite(err)
-    o = ospa_series(est, n_est, truth, c, p)
-    g = np.array([gospa(est[k, : n_est[k]], truth[k : k + 1], c, p) for k in range(truth.shape[0])])
     pts = est[np.isfinite(est).all(axis=-1)]
     sd = set_distance(pts, truth, p)
     a = atcd(first, truth, window)
     lost = ~have
     lost[have] = err[have] > c
     cm = 100.0
-    per_step = {"error_cm": err * cm, "ospa_cm": o * cm}
+    per_step = {"error_cm": np.full(scored.size, np.nan), "ospa_cm": np.full(scored.size, np.nan)}
+    per_step["error_cm"][scored] = err * cm
+    per_step["ospa_cm"][scored] = o * cm
     return {
         "ospa_cm": float(o.mean()) * cm,
         "ospa_pct": float(o.mean()) / c * 100.0,

@@ -18,9 +18,6 @@ from stbphd_cli.trial import run_trial
 
 log = logging.getLogger("stbphd")
 
-# Columns of summary.parquet that describe the job (the rest are metrics).
-KEY_COLUMNS = ("filter", "family", "dynamics", "meat", "dropout", "sensor", "loss", "mass",
-               "gamma", "seed", "trial")
 # Wall-clock columns: the only ones that differ between two runs of the same command.
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
 SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ cm"),
@@ -31,6 +28,7 @@ SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ 
 def job_keys(cfg: DictConfig, trial: int) -> dict:
     return {
         "filter": cfg.filter.name, "family": cfg.filter.get("family", cfg.filter.name),
+        "source": cfg.source.name if cfg.source.name == "simulator" else str(cfg.recording.path),
         "dynamics": cfg.dynamics.name, "meat": cfg.meat.name, "dropout": cfg.dropout.name,
         "sensor": cfg.sensor.name, "loss": float(cfg.loss),
         "mass": float("nan") if cfg.mass is None else float(cfg.mass),
@@ -44,9 +42,9 @@ def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) 
     cols: dict[str, np.ndarray] = {"trial": np.full(n, trial), "step": np.arange(1, n + 1),
                                    "t": truth.t[1:]}
     first_obs = meas.obs[:, 0, :]
-    for name, arr in (("true", truth.cog[1:]), ("ref", trace.ref), ("obs", first_obs),
-                      ("est", trace.first), ("force", meas.force), ("force_true", truth.force)):
-        unit = "n" if name.startswith("force") else "m"
+    for name, arr, unit in (("true", truth.cog[1:], "m"), ("ref", trace.ref, "m"), ("obs", first_obs, "m"),
+                            ("est", trace.first, "m"), ("grip", truth.grip[1:], "m"), ("force", meas.force, "n"),
+                            ("force_true", truth.force, "n"), ("torque", meas.torque, "nm")):
         for i, ax in enumerate("xyz"):
             cols[f"{name}_{ax}_{unit}"] = arr[:, i]
     cols.update({
@@ -96,7 +94,10 @@ def summary_table(df: pd.DataFrame, title: str) -> Table:
     for col, label in SHOWN:
         v = df[col].to_numpy(dtype=float)
         v = v[np.isfinite(v)]
-        table.add_row(label, f"{v.mean():.4g} ± {v.std(ddof=1) if v.size > 1 else 0:.2g}" if v.size else "n/a")
+        if v.size:
+            table.add_row(label, f"{v.mean():.4g} ± {v.std(ddof=1) if v.size > 1 else 0:.2g}")
+        else:
+            table.add_row(label, "n/a (no ground truth)" if not df["has_truth"].any() else "n/a")
     return table
 
 

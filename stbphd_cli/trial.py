@@ -8,10 +8,11 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig
 
-from stbphd_cli import metrics
+from stbphd_cli import metrics, recording
 from stbphd_cli.filters.base import Trace, run_filter
 from stbphd_cli.filters.gm_phd import diag_cov
 from stbphd_cli.filters.model import LinearModel, cog_model
+from stbphd_cli.meat import build_meat
 from stbphd_cli.registry import FILTERS
 from stbphd_cli.scenario import Measurements, Truth, obs_covariance, sense, simulate, trial_rngs
 
@@ -24,29 +25,54 @@ def build_filter(cfg: DictConfig, mass: float):
     return FILTERS.get(fc.name).build(fc, model), model
 
 
+def prior_cov(cfg: DictConfig) -> np.ndarray:
+    """P0 from the filter's init_pos_std_cm / init_vel_std_cm_s."""
+    return diag_cov(float(cfg.filter.init_pos_std_cm) / 100, float(cfg.filter.init_vel_std_cm_s) / 100)
+
+
 def prior(cfg: DictConfig, truth: Truth, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """The filter's prior N(m0, P0) at grasp: the true initial state plus a draw from P0, so
     the prior is exactly as good as it claims to be."""
-    P0 = diag_cov(float(cfg.filter.init_pos_std_cm) / 100, float(cfg.filter.init_vel_std_cm_s) / 100)
+    P0 = prior_cov(cfg)
     x0 = np.concatenate([truth.cog[0], truth.vel[0]])
     return x0 + rng.multivariate_normal(np.zeros(6), P0), P0
+
+
+def recorded_scenario(cfg: DictConfig, rngs) -> tuple[Truth, Measurements, np.ndarray]:
+    """Truth (NaN where the recording has none), measurements and prior mean from
+    cfg.recording."""
+    rec = recording.load(cfg.recording, cfg)
+    n = rec.t.size
+    nan = np.full((n + 1, 3), np.nan)
+    cog = nan.copy()
+    cog[0] = rec.prior[:3]
+    if rec.truth is not None:
+        cog[1:] = rec.truth
+    t = np.concatenate([[rec.t[0] - float(cfg.tau)], rec.t])
+    meat = build_meat(cfg.meat, rngs["meat"])
+    return Truth(meat, t, cog, nan.copy(), nan[1:], nan[1:], nan.copy()), rec.meas, rec.prior
 
 
 def run_trial(cfg: DictConfig, trial: int) -> tuple[Truth, Measurements, Trace, dict, dict]:
     """Returns the truth, the measurements, the filter trace, the summary metrics and the
     per-step metrics of trial `trial`."""
     rngs = trial_rngs(int(cfg.seed), trial)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
+    if cfg.source.name == "recording":
+        truth, meas, m0 = recorded_scenario(cfg, rngs)
+        P0 = prior_cov(cfg)
+    else:
+        truth = simulate(cfg, rngs)
+        meas = sense(truth, cfg, rngs)
+        m0, P0 = prior(cfg, truth, rngs["filter"])
     filt, model = build_filter(cfg, truth.meat.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
     trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
     mc = cfg.metrics
     summary, per_step = metrics.summarize(trace.est, trace.n_est, trace.est_cov, truth.cog[1:],
-                                float(mc.ospa_c_cm) / 100, float(mc.ospa_p), int(mc.atcd_window))
+                                          float(mc.ospa_c_cm) / 100, float(mc.ospa_p), int(mc.atcd_window))
     n = meas.available.size
     ref_err = np.linalg.norm(trace.ref - truth.cog[1:], axis=1)
     summary.update({
+        "has_truth": bool(np.isfinite(truth.cog[1:]).all(axis=1).any()),
         "ref_error_cm": float(np.nanmean(ref_err)) * 100 if np.isfinite(ref_err).any() else float("nan"),
         "obs_error_cm": _obs_error(meas, truth) * 100,
         "loss_fraction": float(1.0 - meas.available.mean()),
@@ -56,13 +82,14 @@ def run_trial(cfg: DictConfig, trial: int) -> tuple[Truth, Measurements, Trace, 
         "mass_kg": truth.meat.mass,
         "volume_m3": truth.meat.volume,
         "steps": n,
+        **{f"prior_{k}": float(v) for k, v in zip(("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"), m0)},
     })
     return truth, meas, trace, summary, per_step
 
 
 def _obs_error(meas: Measurements, truth: Truth) -> float:
     """Mean distance of the true-target observations (raw sensor quality, for reference)."""
-    ok = meas.available & meas.detected
+    ok = meas.available & meas.detected & np.isfinite(truth.cog[1:]).all(axis=1)
     if not ok.any():
         return float("nan")
     return float(np.linalg.norm(meas.obs[ok, 0] - truth.cog[1:][ok], axis=1).mean())

@@ -1,0 +1,2 @@
+# Measurements from the simulator (dynamics + sensor + dropout groups).
+name: simulator

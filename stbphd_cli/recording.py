@@ -1,0 +1,267 @@
+"""Recorded force/torque (and optional CoG and ground-truth) logs as a measurement source.
+
+Formats: CSV, Parquet (columns below) and ROS 2 bags (the `rosbags` package, optional extra
+`[ros]`): geometry_msgs/WrenchStamped and geometry_msgs/PointStamped topics named in the
+config. The schema (SI units, world axes unless a sensor rotation is configured):
+
+| column | unit | required | meaning |
+|---|---|---|---|
+| time | s | yes | sample time; steps are `tau` apart, a missing step is data loss |
+| fx, fy, fz | N | yes | F/T force: the force the gripper applies to the cut (`force_sign: -1` if the columns are the raw reading, the cut's force on the sensor) |
+| tx, ty, tz | N m | yes | F/T torque about the sensor origin, same sign convention |
+| grip_x, grip_y, grip_z | m | if no cog_* | sensor (gripper) position, for the wrench-derived CoG |
+| cog_x, cog_y, cog_z | m | no | CoG observation (e.g. depth camera); empty/NaN = none at that step |
+| true_x, true_y, true_z | m | no | ground-truth CoG (e.g. motion capture) |
+| prior_t, prior_x ... prior_vz | s, m, m/s | no | initial state estimate and its time, on the first row only; steps are then prior_t + k tau |
+
+Row k at time t_k carries the F/T sample received at t_k (the force over the interval that
+ends there) and the observations at t_k. Validation failures raise RecordingError with
+"FILE: problem (where)"; the CLI prints it as one line and exits 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig
+from scipy.spatial.transform import Rotation
+
+from stbphd_cli.meat import GRAVITY, mass_and_volume
+from stbphd_cli.scenario import Measurements
+
+XYZ = ("x", "y", "z")
+FORCE, TORQUE = ["fx", "fy", "fz"], ["tx", "ty", "tz"]
+GRIP, COG, TRUE = [f"grip_{a}" for a in XYZ], [f"cog_{a}" for a in XYZ], [f"true_{a}" for a in XYZ]
+PRIOR = ["prior_t"] + [f"prior_{a}" for a in XYZ] + [f"prior_v{a}" for a in XYZ]
+BAG_SUFFIXES = (".mcap", ".db3")
+
+
+class RecordingError(ValueError):
+    """A recording that cannot be used; the message names the file, problem and place."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A validated recording on the tau grid: Measurements (N steps), truth (N, 3) or None,
+    prior (6,) or None, the grid times (N,), and the path it came from."""
+
+    path: Path
+    t: np.ndarray
+    meas: Measurements
+    truth: np.ndarray | None
+    prior: np.ndarray | None
+
+
+def detect_format(path: Path, fmt: str) -> str:
+    if fmt != "auto":
+        return fmt
+    if path.suffix.lower() == ".csv":
+        return "csv"
+    if path.suffix.lower() in (".parquet", ".pq"):
+        return "parquet"
+    if path.is_dir() or path.suffix.lower() in BAG_SUFFIXES:
+        return "rosbag"
+    raise RecordingError(f"{path}: unknown recording format {path.suffix!r}; use .csv, .parquet, "
+                         f"a ROS 2 bag (.mcap, .db3 or its folder) or set recording.format")
+
+
+def read_table(path: Path, rc: DictConfig) -> pd.DataFrame:
+    """The raw table of a recording, before validation."""
+    if not path.exists():
+        raise RecordingError(f"{path}: no such file")
+    fmt = detect_format(path, str(rc.format))
+    try:
+        if fmt == "csv":
+            df = pd.read_csv(path)
+        elif fmt == "parquet":
+            df = pd.read_parquet(path)
+        else:
+            df = read_bag(path, rc)
+    except RecordingError:
+        raise
+    except pd.errors.EmptyDataError:
+        raise RecordingError(f"{path}: the file is empty") from None
+    except Exception as e:  # a parser's own message, on one line
+        raise RecordingError(f"{path}: cannot read as {fmt}: {' '.join(str(e).split())}") from None
+    if df.empty:
+        raise RecordingError(f"{path}: the file has no rows")
+    return df
+
+
+def read_bag(path: Path, rc: DictConfig) -> pd.DataFrame:
+    """WrenchStamped (wrench topic) and PointStamped (CoG / truth topics) messages joined on
+    their header stamps."""
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise RecordingError(f"{path}: reading ROS 2 bags needs the optional extra: pip install 'stbphd[ros]'") from None
+    bag = path if path.is_dir() else path.parent  # a bag is a folder; a file inside names it too
+    topics = {"wrench": rc.wrench_topic, "cog": rc.cog_topic, "truth": rc.truth_topic}
+    rows: dict[str, dict[float, list[float]]] = {k: {} for k in topics}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        names = {c.topic for c in reader.connections}
+        for key, topic in topics.items():
+            if topic and topic not in names:
+                raise RecordingError(f"{path}: topic {topic!r} ({key}) is not in the bag; it has: {', '.join(sorted(names))}")
+        wanted = {t: k for k, t in topics.items() if t}
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if wanted[conn.topic] == "wrench":
+                f, tq = msg.wrench.force, msg.wrench.torque
+                rows["wrench"][stamp] = [f.x, f.y, f.z, tq.x, tq.y, tq.z]
+            else:
+                p = msg.point
+                rows[wanted[conn.topic]][stamp] = [p.x, p.y, p.z]
+    df = pd.DataFrame([[t, *v] for t, v in sorted(rows["wrench"].items())], columns=["time", *FORCE, *TORQUE])
+    for key, cols in (("cog", COG), ("truth", TRUE)):
+        if rows[key]:
+            side = pd.DataFrame([[t, *v] for t, v in sorted(rows[key].items())], columns=["time", *cols])
+            df = df.merge(side, on="time", how="left")
+    return df
+
+
+def check_columns(path: Path, df: pd.DataFrame) -> None:
+    missing = [c for c in ["time", *FORCE, *TORQUE] if c not in df.columns]
+    if missing:
+        raise RecordingError(f"{path}: missing column(s) {', '.join(missing)} (found: {', '.join(map(str, df.columns))})")
+    for group in (GRIP, COG, TRUE, PRIOR):
+        have = [c for c in group if c in df.columns]
+        if have and len(have) != len(group):
+            raise RecordingError(f"{path}: incomplete column group {', '.join(have)}: give all of {', '.join(group)}")
+    if not set(COG) <= set(df.columns) and not set(GRIP) <= set(df.columns):
+        raise RecordingError(f"{path}: no CoG observation: give cog_x/y/z, or grip_x/y/z for the CoG from the wrench")
+    for c in df.columns:
+        if c in ["time", *FORCE, *TORQUE, *GRIP, *COG, *TRUE, *PRIOR] and not pd.api.types.is_numeric_dtype(df[c]):
+            raise RecordingError(f"{path}: column {c!r} is not numeric")
+
+
+def check_values(path: Path, df: pd.DataFrame) -> None:
+    """Required columns finite; optional ones finite or empty; no inf anywhere."""
+    for c in ["time", *FORCE, *TORQUE, *(GRIP if GRIP[0] in df else [])]:
+        bad = ~np.isfinite(df[c].to_numpy(dtype=float))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise RecordingError(f"{path}: non-finite value {df[c].iloc[i]} in column {c!r} at row {i + 1}")
+    for c in [*COG, *TRUE]:
+        if c in df and np.isinf(df[c].to_numpy(dtype=float)).any():
+            i = int(np.flatnonzero(np.isinf(df[c].to_numpy(dtype=float)))[0])
+            raise RecordingError(f"{path}: infinite value in column {c!r} at row {i + 1}")
+
+
+def check_time(path: Path, t: np.ndarray, tau: float, resample: bool) -> None:
+    dt = np.diff(t)
+    if (dt < 0).any():
+        i = int(np.flatnonzero(dt < 0)[0])
+        raise RecordingError(f"{path}: time goes backwards at row {i + 2} ({t[i + 1]:.6g} s after {t[i]:.6g} s)")
+    if (dt == 0).any():
+        i = int(np.flatnonzero(dt == 0)[0])
+        raise RecordingError(f"{path}: duplicate timestamp {t[i]:.6g} s at rows {i + 1} and {i + 2}")
+    steps = dt / tau
+    off = np.abs(steps - np.round(steps)) > 0.1
+    if off.any() and not resample:
+        i = int(np.flatnonzero(off)[0])
+        raise RecordingError(f"{path}: irregular sampling at row {i + 2} (dt = {dt[i]:.6g} s, tau = {tau} s); "
+                             "set recording.resample=true to interpolate onto the tau grid")
+
+
+def check_static_force(path: Path, F: np.ndarray, mass: float) -> None:
+    """The first samples hold the cut: |F| should be close to M |g| (catches mN / kN)."""
+    mg = mass * float(np.linalg.norm(GRAVITY))
+    ratio = float(np.median(np.linalg.norm(F[:10], axis=1))) / mg
+    if 0.5 <= ratio <= 2.0:
+        return
+    hint = " (looks like mN: divide by 1000)" if 300 < ratio < 3000 else (
+        " (looks like kN: multiply by 1000)" if 3e-4 < ratio < 3e-3 else "")
+    raise RecordingError(f"{path}: static force check failed: median |F| of the first samples is "
+                         f"{ratio * mg:.4g} N but M g = {mg:.4g} N for mass {mass} kg{hint}")
+
+
+def to_grid(t: np.ndarray, values: np.ndarray, tau: float, resample: bool,
+            t0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Place rows on the grid t0 + k tau, k >= 1: (grid times (N,), values (N, C) NaN where
+    lost, available (N,)). With `resample`, grid points between two rows less than 1.5 tau
+    apart are linearly interpolated; wider gaps stay lost (no fabricated samples)."""
+    k = np.round((t - t0) / tau).astype(int) - 1
+    n = int(k[-1]) + 1
+    grid = t0 + (np.arange(n) + 1) * tau
+    out = np.full((n, values.shape[1]), np.nan)
+    avail = np.zeros(n, dtype=bool)
+    if not resample:
+        out[k], avail[k] = values, True
+        return grid, out, avail
+    for j in range(n):
+        i = int(np.searchsorted(t, grid[j]))
+        if i < t.size and abs(t[i] - grid[j]) < 1e-9:
+            out[j], avail[j] = values[i], True
+        elif 0 < i < t.size and t[i] - t[i - 1] < 1.5 * tau:
+            a = (grid[j] - t[i - 1]) / (t[i] - t[i - 1])
+            out[j], avail[j] = (1 - a) * values[i - 1] + a * values[i], True
+    return grid, out, avail
+
+
+def wrench_cog(F: np.ndarray, tq: np.ndarray, grip: np.ndarray, along_m: float) -> np.ndarray:
+    """CoG from the wrench of a held load (docs/method.md): tau = d x F with d = r_c - p_s
+    gives the part of d perpendicular to F, d_perp = (F x tau) / |F|^2; the part along F is
+    unobservable and taken from the config (`along_m` along the unit force direction)."""
+    F2 = np.einsum("ni,ni->n", F, F)[:, None]
+    d_perp = np.cross(F, tq) / F2
+    return grip + d_perp + along_m * F / np.sqrt(F2)
+
+
+def load(rc: DictConfig, cfg: DictConfig) -> Recording:
+    """Read, validate and grid a recording: the measurement stream and what truth it has."""
+    path = Path(str(rc.path)).expanduser()
+    tau = float(cfg.tau)
+    mass, _ = mass_and_volume(cfg.meat)
+    df = read_table(path, rc)
+    check_columns(path, df)
+    check_values(path, df)
+    t = df["time"].to_numpy(dtype=float)
+    check_time(path, t, tau, bool(rc.resample))
+    R = Rotation.from_euler("xyz", list(rc.sensor_rotation_rpy_deg), degrees=True).as_matrix()
+    sign = float(rc.force_sign)
+    F = sign * df[FORCE].to_numpy(dtype=float) @ R.T
+    tq = sign * df[TORQUE].to_numpy(dtype=float) @ R.T
+    if float(rc.tare_s) > 0:
+        unloaded = t < t[0] + float(rc.tare_s)
+        if unloaded.all() or not unloaded.any():
+            raise RecordingError(f"{path}: recording.tare_s={rc.tare_s} leaves no tare or no data rows")
+        F, tq = F - F[unloaded].mean(axis=0), tq - tq[unloaded].mean(axis=0)
+        df, F, tq, t = df[~unloaded].reset_index(drop=True), F[~unloaded], tq[~unloaded], t[~unloaded]
+    check_static_force(path, F, mass)
+    offset = np.asarray(rc.sensor_offset_cm, dtype=float) / 100.0
+    if set(COG) <= set(df.columns):
+        obs = df[COG].to_numpy(dtype=float)
+    else:
+        obs = wrench_cog(F, tq, df[GRIP].to_numpy(dtype=float) + offset, float(rc.cog_along_force_cm) / 100.0)
+    truth = df[TRUE].to_numpy(dtype=float) if set(TRUE) <= set(df.columns) else None
+    prior, t0 = None, t[0] - tau
+    if set(PRIOR) <= set(df.columns) and np.isfinite(df[PRIOR].iloc[0].to_numpy(dtype=float)).all():
+        prior, t0 = df[PRIOR[1:]].iloc[0].to_numpy(dtype=float), float(df["prior_t"].iloc[0])
+    elif rc.prior_state is not None:
+        if len(rc.prior_state) != 6 or rc.prior_t is None:
+            raise RecordingError(f"{path}: recording.prior_state needs 6 values and recording.prior_t a time")
+        prior, t0 = np.asarray(rc.prior_state, dtype=float), float(rc.prior_t)
+    if t[0] <= t0:
+        raise RecordingError(f"{path}: prior time {t0} s is not before the first sample ({t[0]} s)")
+    cols = [F, tq, obs] + ([truth] if truth is not None else [])
+    grid, vals, avail = to_grid(t, np.hstack(cols), tau, bool(rc.resample), t0)
+    if prior is None:  # the first row only initialises: its observation and the lift speed
+        first_obs = vals[0, 6:9]
+        if not np.isfinite(first_obs).all():
+            raise RecordingError(f"{path}: no prior_* columns and no CoG observation on the first row to start from")
+        prior = np.concatenate([first_obs, [0.0, 0.0, float(cfg.meat.initial_speed_cm_s) / 100.0]])
+        grid, vals, avail = grid[1:], vals[1:], avail[1:]
+    F_g, tq_g, obs_g = vals[:, 0:3], vals[:, 3:6], vals[:, 6:9]
+    has_obs = avail & np.isfinite(obs_g).all(axis=1)
+    meas = Measurements(
+        force=np.where(avail[:, None], F_g, np.nan), torque=np.where(avail[:, None], tq_g, np.nan),
+        obs=np.where(has_obs[:, None], obs_g, np.nan)[:, None, :], n_obs=has_obs.astype(int),
+        available=avail, detected=has_obs)
+    return Recording(path, grid, meas, vals[:, 9:12] if truth is not None else None, prior)

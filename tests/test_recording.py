@@ -1,0 +1,164 @@
+"""Recordings as a measurement source: round trip, validation, no-truth runs, the wrench CoG."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stbphd_cli.export import bag_overrides, export
+from stbphd_cli.recording import COG, TRUE, wrench_cog
+from stbphd_cli.run import run_job
+from stbphd_cli.trial import run_trial
+from test_cli import run_dirs, stbphd
+
+DATA = Path(__file__).resolve().parent.parent / "data" / "recordings"
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory, make_cfg):
+    run_dir = tmp_path_factory.mktemp("sim")
+    cfg = make_cfg("trials=1", "progress=false", "sensor.clutter_rate=0", "loss=0.1")
+    run_job(cfg, run_dir)
+    est = pd.read_parquet(run_dir / "trials.parquet")[["est_x_m", "est_y_m", "est_z_m"]].to_numpy()
+    return run_dir, est
+
+
+@pytest.mark.parametrize("fmt, name", [("csv", "r.csv"), ("parquet", "r.parquet"), ("rosbag", "r_bag")])
+def test_round_trip_gives_the_same_estimates(simulated, tmp_path, make_cfg, fmt, name):
+    run_dir, est = simulated
+    out = export(run_dir, 0, fmt, tmp_path / name)
+    extra = bag_overrides(run_dir, 0) if fmt == "rosbag" else []
+    cfg = make_cfg("source=recording", f"recording.path={out}", *extra)
+    truth, meas, trace, summary, _ = run_trial(cfg, 0)
+    assert meas.available.size == est.shape[0]
+    np.testing.assert_allclose(np.nan_to_num(trace.first), np.nan_to_num(est), atol=1e-12)
+    assert summary["has_truth"] and np.isfinite(summary["ospa_pct"])
+    assert summary["loss_fraction"] == pytest.approx(1 - meas.available.mean())
+
+
+def write_variant(tmp_path, change, name="bad.csv"):
+    df = pd.read_csv(DATA / "synthetic_grasp.csv")
+    df = change(df)
+    path = tmp_path / name
+    if df is not None:
+        df.to_csv(path, index=False)
+    else:
+        path.write_text("")
+    return path
+
+
+def nan_at(col, row):
+    def f(d):
+        d.loc[row, col] = np.nan
+        return d
+    return f
+
+
+def set_time(row, src):
+    def f(d):
+        d.loc[row, "time"] = d.loc[src, "time"]
+        return d
+    return f
+
+
+def scale_force(k):
+    def f(d):
+        d[["fx", "fy", "fz"]] *= k
+        return d
+    return f
+
+
+def shift_time(d):
+    d.loc[20:, "time"] += 0.013
+    return d
+
+
+def inf_cog(d):
+    d.loc[3, "cog_y"] = np.inf
+    return d
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda d: d.rename(columns={"fx": "Fx"}), "missing column(s) fx (found: time, Fx"),
+    (lambda d: d.drop(columns=["cog_x", "cog_y", "cog_z", "grip_x", "grip_y", "grip_z"]), "no CoG observation"),
+    (nan_at("fy", 17), "non-finite value nan in column 'fy' at row 18"),
+    (inf_cog, "infinite value in column 'cog_y' at row 4"),
+    (set_time(11, 9), "time goes backwards at row 12"),
+    (set_time(11, 10), "duplicate timestamp"),
+    (scale_force(1000.0), "looks like mN: divide by 1000"),
+    (scale_force(0.001), "looks like kN"),
+    (lambda d: None, "the file is empty"),
+    (lambda d: d.iloc[0:0], "the file has no rows"),
+    (shift_time, "irregular sampling at row 21"),
+])
+def test_malformed_recording_is_one_line_exit_2(tmp_path, change, needle):
+    path = write_variant(tmp_path, change)
+    work = tmp_path / "work"
+    work.mkdir()
+    r = stbphd("run", "source=recording", f"recording.path={path}", cwd=work)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and needle in lines[0], r.stderr
+    assert not any(work.iterdir())
+
+
+def test_bag_without_the_named_topic(tmp_path):
+    r = stbphd("run", "source=recording", f"recording.path={DATA / 'synthetic_grasp_bag'}",
+               "recording.cog_topic=/camera/cog", cwd=tmp_path)
+    assert r.returncode == 2 and "topic '/camera/cog' (cog) is not in the bag" in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
+    path = write_variant(tmp_path, shift_time, "irregular.csv")
+    truth, meas, trace, summary, _ = run_trial(make_cfg("source=recording", f"recording.path={path}",
+                                                        "recording.resample=true"), 0)
+    assert np.isfinite(summary["ospa_pct"])
+    # The 13 ms shift moves the later rows off the grid: they are interpolated, not dropped.
+    assert meas.available.mean() > 0.9
+
+
+def test_recording_without_truth_gives_estimates_and_marks_metrics_unavailable(tmp_path):
+    r = stbphd("run", "source=recording", f"recording.path={DATA / 'synthetic_grasp_no_truth.csv'}",
+               "progress=false", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "n/a (no ground truth)" in r.stderr
+    (d,) = run_dirs(tmp_path)
+    s = pd.read_parquet(d / "summary.parquet").iloc[0]
+    assert not s["has_truth"] and np.isnan(s["ospa_pct"]) and np.isnan(s["mean_error_cm"])
+    assert np.isfinite(s["comp_time_s"])
+    steps = pd.read_parquet(d / "trials.parquet")
+    assert steps["est_x_m"].notna().mean() > 0.9 and steps["true_x_m"].isna().all()
+
+
+def test_wrench_cog_by_hand():
+    F = np.array([[0.3, -0.2, 55.0]])
+    d = np.array([0.01, -0.02, -0.03])
+    tq = np.cross(d, F[0])[None]
+    along = d @ F[0] / np.linalg.norm(F[0])
+    np.testing.assert_allclose(wrench_cog(F, tq, np.array([[0.2, 0.1, 0.3]]), along)[0],
+                               np.array([0.2, 0.1, 0.3]) + d, atol=1e-15)
+
+
+def test_tare_removes_the_sensor_bias(tmp_path, make_cfg):
+    df = pd.read_csv(DATA / "synthetic_grasp.csv")
+    bias_f, bias_t = np.array([1.5, -0.7, 2.0]), np.array([0.05, 0.02, -0.01])
+    tared = df.copy()
+    tared[["fx", "fy", "fz"]] += bias_f
+    tared[["tx", "ty", "tz"]] += bias_t
+    pre = pd.DataFrame({c: np.nan for c in df.columns}, index=range(5))
+    pre["time"] = -0.3 + 0.05 * np.arange(5)
+    pre[["fx", "fy", "fz"]] = bias_f
+    pre[["tx", "ty", "tz"]] = bias_t
+    pre[["grip_x", "grip_y", "grip_z"]] = df.loc[0, ["grip_x", "grip_y", "grip_z"]].to_numpy()
+    pd.concat([pre, tared]).to_csv(tmp_path / "tare.csv", index=False, float_format="%.17g")
+    a = run_trial(make_cfg("source=recording", f"recording.path={DATA / 'synthetic_grasp.csv'}"), 0)[2]
+    b = run_trial(make_cfg("source=recording", f"recording.path={tmp_path / 'tare.csv'}", "recording.tare_s=0.26"), 0)[2]
+    np.testing.assert_allclose(np.nan_to_num(b.first), np.nan_to_num(a.first), atol=1e-9)
+
+
+def test_sample_recordings_are_the_export_of_a_simulated_trial():
+    df = pd.read_csv(DATA / "synthetic_grasp.csv")
+    assert set(COG + TRUE) <= set(df.columns)
+    assert "SYNTHETIC" in (DATA / "README.md").read_text()
