@@ -81,6 +81,16 @@ class PhdState:
     anchor: np.ndarray
 
 
+def clutter_intensity(p) -> float:
+    """kappa = clutter_rate / V: Poisson clutter uniform over the workspace box (per m^3)."""
+    ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
+    return float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0]))
+
+
+GATE_CHECK = ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)")
+TRACK_PRUNE_CHECK = ("track_prune", lambda v: 0 <= v < 1, "in [0, 1)")
+
+
 def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
     return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
 
@@ -105,13 +115,11 @@ class GmPhd:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "GmPhd":
-        ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
-        volume = float(np.prod(ws[:, 1] - ws[:, 0]))
         return cls(
             model=model,
             p_survival=float(p.p_survival),
             p_detect=float(p.p_detect),
-            kappa=float(p.clutter_rate) / volume,
+            kappa=clutter_intensity(p),
             Q_missing=model.accel_cov(float(p.missing_accel_std)),
             birth_weight=float(p.birth_weight),
             birth_cov=diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),

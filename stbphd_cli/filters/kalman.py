@@ -23,6 +23,7 @@ from filterpy import kalman as fk
 from scipy.stats import chi2
 
 from stbphd_cli.filters.base import NAN3, StepOutput
+from stbphd_cli.filters.gm_phd import GATE_CHECK
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.gaussian import kf_predict
 from stbphd_cli.registry import FILTERS
@@ -53,7 +54,7 @@ SINGLE_CHECKS: list = [
     ("missing_accel_std", lambda v: v >= 0, ">= 0"),
     ("init_pos_std_cm", lambda v: v > 0, "> 0"),
     ("init_vel_std_cm_s", lambda v: v > 0, "> 0"),
-    ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)"),
+    GATE_CHECK,
 ]
 
 

@@ -30,7 +30,8 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhdParams, diag_cov
+from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
+                                       clutter_intensity, diag_cov)
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.gaussian import (GaussianMixture, kf_predict, kf_update_terms, log_likelihoods,
                                  prune_merge_cap, updated_means)
@@ -83,8 +84,8 @@ class Lmb:
     CHECKS: ClassVar[list] = GMPHD_CHECKS + [
         ("noise_scales", lambda v: len(v) >= 1 and all(x > 0 for x in v), "a list of scales > 0"),
         ("noise_weights", lambda v: len(v) >= 1 and all(x > 0 for x in v), "a list of weights > 0, one per scale"),
-        ("track_prune", lambda v: 0 <= v < 1, "in [0, 1)"),
-        ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)"),
+        TRACK_PRUNE_CHECK,
+        GATE_CHECK,
     ]
 
     model: LinearModel
@@ -107,8 +108,7 @@ class Lmb:
     def build(cls, p, model: LinearModel) -> "Lmb":
         if len(p.noise_scales) != len(p.noise_weights):
             raise ValueError("filter.noise_scales and filter.noise_weights differ in length")
-        ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
-        kappa = float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0]))
+        kappa = clutter_intensity(p)
         pi = np.asarray(p.noise_weights, dtype=float)
         return cls(model, model.accel_cov(float(p.missing_accel_std)), float(p.p_survival),
                    float(p.p_detect), np.log(kappa) if kappa > 0 else LOG_TINY,

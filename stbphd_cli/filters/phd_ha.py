@@ -19,7 +19,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from stbphd_cli.filters.base import NAN3, StepOutput
-from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
+from stbphd_cli.filters.gm_phd import GATE_CHECK, GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
 from stbphd_cli.filters.kalman import nearest_in_gate
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
@@ -54,7 +54,7 @@ class PhdHa:
     CHECKS: ClassVar[list] = GMPHD_CHECKS + [
         ("forgetting", lambda v: 0 < v < 1, "in (0, 1)"),
         ("r_floor_cm2", lambda v: v > 0, "> 0"),
-        ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)"),
+        GATE_CHECK,
     ]
 
     phd: GmPhd

@@ -21,7 +21,8 @@ from typing import ClassVar
 import numpy as np
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhdParams, diag_cov
+from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
+                                       clutter_intensity, diag_cov)
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
 
@@ -84,13 +85,12 @@ class SmcPhd:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "SmcPhd":
-        ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
         Q_miss = model.accel_cov(float(p.missing_accel_std))
         _, logdet = np.linalg.slogdet(2 * np.pi * model.R)
         return cls(model, psd_sqrt(model.Q), psd_sqrt(model.Q + Q_miss),
                    psd_sqrt(diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100)),
                    np.linalg.inv(model.R), -0.5 * logdet, float(p.p_survival), float(p.p_detect),
-                   float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0])),
+                   clutter_intensity(p),
                    float(p.birth_weight), int(p.particles), int(p.birth_particles),
                    float(p.extract_threshold))
 

@@ -31,7 +31,8 @@ from scipy.special import logsumexp
 from scipy.stats import chi2
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhdParams, diag_cov
+from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
+                                       clutter_intensity, diag_cov)
 from stbphd_cli.filters.lmb import LOG_TINY
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.gaussian import (GaussianMixture, kf_predict, kf_update, kf_update_terms,
@@ -79,8 +80,8 @@ class Tpmbm:
     CHECKS: ClassVar[list] = GMPHD_CHECKS + [
         ("window", lambda v: v >= 1, ">= 1"),
         ("max_hypotheses", lambda v: v >= 1, ">= 1"),
-        ("track_prune", lambda v: 0 <= v < 1, "in [0, 1)"),
-        ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)"),
+        TRACK_PRUNE_CHECK,
+        GATE_CHECK,
     ]
 
     model: LinearModel
@@ -99,9 +100,8 @@ class Tpmbm:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "Tpmbm":
-        ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
         return cls(model, model.accel_cov(float(p.missing_accel_std)), float(p.p_survival),
-                   float(p.p_detect), float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0])),
+                   float(p.p_detect), clutter_intensity(p),
                    float(p.birth_weight), diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
                    int(p.window), int(p.max_hypotheses), float(p.track_prune),
                    float(p.prune_threshold), float(p.extract_threshold),
