@@ -21,6 +21,8 @@ trials: 20
 T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials
+force: false      # multirun: re-run jobs whose outputs are already complete
+fail_fast: false  # multirun: stop at the first failed job (default: run the rest, report it)
 
 gripper:
   lift_accel_cm_s2: 0.56          # with the 2 cm/s start: ~17 cm rise over 5 s (Table 3)
@@ -39,3 +41,6 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    sweep_report:
+      _target_: stbphd_cli.sweep.SweepReport

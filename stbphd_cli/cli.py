@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from stbphd_cli import __version__
+from stbphd_cli.sweep import FAILED, TOTAL_ENV
 
 USAGE = """usage: stbphd <command> [args]
 
@@ -76,7 +77,8 @@ def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
 
 
 def preflight(overrides: list[str], multirun: bool) -> str | None:
-    """Compose and validate every job; the first problem as one line, or None."""
+    """Compose and validate every job; the first problem as one line, or None. Sets
+    STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
     from hydra import compose, initialize_config_dir
     from hydra.errors import HydraException, MissingConfigException
     from omegaconf.errors import OmegaConfBaseException
@@ -85,7 +87,9 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
 
     try:
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-            for job in job_overrides(overrides, multirun):
+            jobs = job_overrides(overrides, multirun)
+            os.environ[TOTAL_ENV] = str(len(jobs))
+            for job in jobs:
                 try:
                     cfg = compose("config", overrides=job)
                     errors = validate(cfg)
@@ -127,7 +131,11 @@ def run(argv: list[str]) -> int:
             return fail(problem)
     sys.argv = [sys.argv[0], *argv]
     app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
+    FAILED.clear()
     app()
+    if FAILED:
+        print(f"stbphd: {len(FAILED)} job(s) failed: " + "; ".join(FAILED), file=sys.stderr)
+        return 1
     return 0
 
 

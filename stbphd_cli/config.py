@@ -134,6 +134,8 @@ class RunSchema:
     T: float = 5.0  # s, tracking duration
     tau: float = 0.05  # s, sampling period
     progress: bool = True
+    force: bool = False  # re-run sweep jobs that are already complete
+    fail_fast: bool = False  # stop a sweep at its first failed job
 
 
 def register_configs() -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -14,18 +13,14 @@ import pyarrow.parquet as pq
 from stbphd_cli import __version__
 
 
-def config_hash(config_yaml: str) -> str:
-    return hashlib.sha256(config_yaml.encode()).hexdigest()[:16]
-
-
-def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str) -> None:
+def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
     """Write `df` to `path` via a temporary file in the same directory and an atomic rename,
     so a crash never leaves a half-written file under the final name."""
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     meta.update({
         b"stbphd.config": config_yaml.encode(),
-        b"stbphd.config_hash": config_hash(config_yaml).encode(),
+        b"stbphd.config_hash": config_hash.encode(),
         b"stbphd.version": __version__.encode(),
     })
     table = table.replace_schema_metadata(meta)

@@ -23,6 +23,8 @@ class Registry(Generic[T]):
         return deco
 
     def get(self, name: str) -> T:
+        if name not in self._items:
+            load_plugins()  # e.g. in a fresh launcher worker process that only unpickled the task
         try:
             return self._items[name]
         except KeyError:
@@ -31,6 +33,7 @@ class Registry(Generic[T]):
             ) from None
 
     def names(self) -> list[str]:
+        load_plugins()
         return sorted(self._items)
 
 

@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from stbphd_cli import sweep
 from stbphd_cli.io import write_parquet
 from stbphd_cli.trial import run_trial
 
@@ -69,7 +71,7 @@ def warm_up(cfg: DictConfig) -> None:
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
     """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary."""
     console = console or Console(stderr=True)
-    config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
+    config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), sweep.job_hash(cfg)
     steps, rows = [], []
     warm_up(cfg)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -82,8 +84,8 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
             rows.append({**job_keys(cfg, trial), **summary})
             bar.advance(task)
     summary_df = pd.DataFrame(rows)
-    write_parquet(pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml)
-    write_parquet(summary_df, out_dir / "summary.parquet", config_yaml)
+    write_parquet(pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml, digest)
+    write_parquet(summary_df, out_dir / "summary.parquet", config_yaml, digest)
     return summary_df
 
 
@@ -102,9 +104,31 @@ def summary_table(df: pd.DataFrame, title: str) -> Table:
 
 
 def task(cfg: DictConfig) -> None:
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    """One Hydra job. In a multirun: skip it if already complete (unless force), report
+    progress, and record a failure without stopping the sweep (unless fail_fast)."""
+    hc = HydraConfig.get()
+    out_dir = Path(hc.runtime.output_dir)
+    overrides = list(hc.overrides.task)
+    multirun = hc.mode == RunMode.MULTIRUN
     console = Console(stderr=True)
-    df = run_job(cfg, out_dir, console)
+    if sweep.clean_temp(out_dir):
+        log.info("removed temporary files of an earlier, interrupted run of this job")
+    if multirun:
+        log.info(sweep.progress_line(out_dir.parent, hc.job.num, overrides))
+        if not cfg.force and sweep.is_complete(out_dir, sweep.job_hash(cfg)):
+            sweep.write_status(out_dir, "skipped", overrides)
+            log.info("skipped: %s is complete (force=true re-runs it)", out_dir)
+            return
+    try:
+        df = run_job(cfg, out_dir, console)
+    except Exception as e:
+        if not multirun or cfg.fail_fast:
+            raise
+        sweep.write_status(out_dir, "failed", overrides, f"{type(e).__name__}: {e}")
+        log.error("job failed (%s): %s: %s", " ".join(overrides), type(e).__name__, e)
+        return
+    if multirun:
+        sweep.write_status(out_dir, "ran", overrides)
     title = f"{cfg.filter.name} · {cfg.meat.name} · loss={cfg.loss} · gamma={cfg.gamma}"
     console.print(summary_table(df, title))
     log.info("wrote %s and %s", out_dir / "trials.parquet", out_dir / "summary.parquet")

@@ -1,0 +1,149 @@
+"""Sweeps: launcher-independent results, resume after SIGKILL, failure isolation, and the
+process-safe cache."""
+
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stbphd_cli.cache import cached, entry_path, load_entry
+from stbphd_cli.run import TIMING_COLUMNS
+from test_cli import EXE, run_dirs, stbphd
+
+SWEEP = ["-m", "loss=0.05,0.15", "filter=stb_phd,gm_phd", "trials=3", "progress=false"]
+
+
+def summaries(root: Path) -> pd.DataFrame:
+    frames = [pd.read_parquet(d / "summary.parquet") for d in run_dirs(root)]
+    df = pd.concat(frames).drop(columns=list(TIMING_COLUMNS))
+    return df.sort_values(["filter", "loss", "trial"]).reset_index(drop=True)
+
+
+def have(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
+
+
+LAUNCHERS = [
+    pytest.param("basic", []),
+    pytest.param("joblib", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
+                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_joblib_launcher"), reason="[joblib] extra")),
+    pytest.param("submitit_local", ["hydra/launcher=submitit_local"],
+                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_submitit_launcher"), reason="[slurm] extra")),
+    pytest.param("ray", ["hydra/launcher=ray"],
+                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_ray_launcher"), reason="[ray] extra")),
+]
+
+
+@pytest.fixture(scope="module")
+def basic_result(tmp_path_factory):
+    root = tmp_path_factory.mktemp("basic")
+    r = stbphd("run", *SWEEP, "hydra.sweep.dir=sw", cwd=root)
+    assert r.returncode == 0, r.stderr
+    return summaries(root)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, extra", LAUNCHERS)
+def test_launchers_give_identical_summaries(tmp_path, basic_result, name, extra):
+    r = stbphd("run", *SWEEP, *extra, "hydra.sweep.dir=sw", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    got = summaries(tmp_path)
+    assert len(got) == 4 * 3
+    pd.testing.assert_frame_equal(got, basic_result)
+
+
+@pytest.mark.slow
+def test_sigkill_then_rerun_completes_every_job_once(tmp_path):
+    args = [str(EXE), "run", "-m", "loss=0,0.05,0.1,0.15,0.2,0.25", "trials=40", "progress=false",
+            "hydra.sweep.dir=sw"]
+    p = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True)
+    deadline = time.time() + 240
+    while len(list((tmp_path / "sw").glob("*/summary.parquet"))) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    done_before = len(list((tmp_path / "sw").glob("*/summary.parquet")))
+    assert 2 <= done_before < 6
+    r = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert f"skipped {done_before} (already complete)" in r.stdout + r.stderr
+    dirs = sorted((tmp_path / "sw").glob("[0-9]*"))
+    assert len(dirs) == 6
+    losses = []
+    for d in dirs:
+        s = pd.read_parquet(d / "summary.parquet")
+        assert len(s) == 40 and len(pd.read_parquet(d / "trials.parquet")) == 40 * 100
+        losses.append(s["loss"].iloc[0])
+        assert not list(d.glob(".*.tmp"))
+    assert sorted(losses) == [0, 0.05, 0.1, 0.15, 0.2, 0.25]
+    forced = subprocess.run(args + ["force=true", "trials=40"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert "ran 6, skipped 0" in forced.stdout + forced.stderr
+
+
+def test_a_failed_job_does_not_stop_the_others(tmp_path):
+    r = stbphd("run", "-m", "filter=lmb", "filter.noise_weights=[1],[1,2]", "loss=0.05,0.1", "trials=1",
+               "progress=false", "hydra.sweep.dir=sw", cwd=tmp_path)
+    assert r.returncode == 1
+    assert "2 job(s) failed" in r.stderr and "filter.noise_weights=[1,2]" in r.stderr
+    assert "ran 2, skipped 0 (already complete), failed 2" in r.stdout + r.stderr
+    assert len(run_dirs(tmp_path)) == 2
+    r = stbphd("run", "-m", "filter=lmb", "filter.noise_weights=[1],[1,2]", "trials=1", "fail_fast=true",
+               "progress=false", "hydra.sweep.dir=sw2", cwd=tmp_path)
+    assert r.returncode != 0
+
+
+def build_slow(counter: Path):
+    def build():
+        with open(counter, "a") as f:
+            f.write("x")
+        time.sleep(0.5)
+        return {"K": np.arange(1000.0).reshape(10, 100), "modes": np.eye(7)}
+    return build
+
+
+def _worker(cache_dir, counter, q):
+    out = cached(Path(cache_dir), {"what": "test", "n": 1}, build_slow(Path(counter)))
+    q.put(float(out["K"].sum()))
+
+
+def test_truncated_cache_entry_is_rebuilt(tmp_path):
+    key = {"what": "test", "n": 2}
+    counter = tmp_path / "count"
+    a = cached(tmp_path, key, build_slow(counter))
+    path = entry_path(tmp_path, key)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    assert load_entry(path) is None
+    b = cached(tmp_path, key, build_slow(counter))
+    np.testing.assert_array_equal(a["K"], b["K"])
+    assert counter.read_text() == "xx" and load_entry(path) is not None
+    # A flipped byte in the payload fails the checksum too.
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 3] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    assert load_entry(path) is None
+
+
+def test_two_processes_building_the_same_entry(tmp_path):
+    counter = tmp_path / "count"
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    procs = [ctx.Process(target=_worker, args=(str(tmp_path), str(counter), q)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    results = [q.get(timeout=5) for _ in procs]
+    assert results == [float(np.arange(1000.0).sum())] * 2
+    assert counter.read_text() == "x"  # built once; the other waited on the lock and loaded it
+    assert load_entry(entry_path(tmp_path, {"what": "test", "n": 1})) is not None
