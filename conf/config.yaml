@@ -18,6 +18,7 @@ mass: null        # kg; null = from the meat preset (the preset sets it, or its 
 gamma: 0.7        # STB-PHD error-compensation weight (Table 2)
 seed: 0
 trials: 20
+tag: null         # which table a run belongs to (set by the experiment configs)
 T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials

@@ -23,12 +23,14 @@ commands:
   run        run trials of a filter on simulated grasps or a recording (Hydra app;
              `stbphd run --help`)
   export     write one trial of a simulated run as a recording (`stbphd export --help`)
+  report     tables (Markdown, CSV), figures and claims from runs (`stbphd report --help`)
+  reproduce  run the experiments of Tables 3-7, then the report (`stbphd reproduce --help`)
 
 options:
   --version  print the version and exit
   -h, --help this message
 """
-COMMANDS = ("run", "export")
+COMMANDS = ("run", "export", "report", "reproduce")
 EXIT_USAGE = 2
 
 
@@ -166,6 +168,55 @@ def export(argv: list[str]) -> int:
     return 0
 
 
+def report(argv: list[str]) -> int:
+    import argparse
+    import logging
+
+    from stbphd_cli.report import write_report
+
+    ap = argparse.ArgumentParser(prog="stbphd report", description="Our numbers beside the paper's: "
+                                 "Tables 3, 4, 5 and 7 as Markdown and CSV, figures, and report.md.")
+    ap.add_argument("run_dirs", nargs="*", type=Path, default=[Path("outputs")],
+                    help="where to look for runs (default: outputs/)")
+    ap.add_argument("--out", type=Path, default=Path("outputs/report"))
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    for d in args.run_dirs:
+        if not d.exists():
+            return fail(f"{d}: no such directory")
+    try:
+        written = write_report(args.run_dirs, args.out)
+    except FileNotFoundError as e:
+        return fail(str(e))
+    print(f"wrote {len(written)} files to {args.out}: {args.out / 'report.md'}")
+    return 0
+
+
+def reproduce(argv: list[str]) -> int:
+    import argparse
+    import importlib.util
+    import subprocess
+
+    ap = argparse.ArgumentParser(prog="stbphd reproduce", description="Run experiment=table3, table4, "
+                                 "table5 and table7 (in parallel where the joblib launcher is installed), "
+                                 "then `stbphd report outputs/reproduce`. Re-running resumes.")
+    ap.add_argument("--trials", type=int, default=None, help="override every experiment's trial count")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel jobs with the joblib launcher")
+    args, extra = ap.parse_known_args(argv)
+    launcher = []
+    if importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") and args.jobs > 1:
+        launcher = ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
+    trials = [f"trials={args.trials}"] if args.trials else []
+    for name in ("table3", "table4", "table5", "table7"):
+        cmd = [sys.executable, "-m", "stbphd_cli", "run", "-m", f"experiment={name}", "progress=false",
+               *trials, *launcher, *extra]
+        print(f"stbphd reproduce: {name}", file=sys.stderr)
+        rc = subprocess.call(cmd)
+        if rc:
+            return fail(f"experiment {name} failed (exit {rc}); fix it and re-run: finished jobs are kept")
+    return report(["outputs/reproduce", "--out", "outputs/report"])
+
+
 def complete(argv: list[str]) -> int:
     """Shell completion callback: Hydra's script calls `stbphd -sc query=...` with the whole
     line in COMP_LINE. Complete the subcommand, or strip it and let Hydra complete."""
@@ -195,4 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         return run(argv[1:])
     if argv[0] == "export":
         return export(argv[1:])
+    if argv[0] == "report":
+        return report(argv[1:])
+    if argv[0] == "reproduce":
+        return reproduce(argv[1:])
     return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")

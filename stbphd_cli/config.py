@@ -134,6 +134,7 @@ class RunSchema:
     T: float = 5.0  # s, tracking duration
     tau: float = 0.05  # s, sampling period
     progress: bool = True
+    tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
     force: bool = False  # re-run sweep jobs that are already complete
     fail_fast: bool = False  # stop a sweep at its first failed job
 

@@ -35,6 +35,7 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
         "sensor": cfg.sensor.name, "loss": float(cfg.loss),
         "mass": float("nan") if cfg.mass is None else float(cfg.mass),
         "gamma": float(cfg.gamma), "seed": int(cfg.seed), "trial": trial,
+        "tag": cfg.tag or "",
     }
 
 

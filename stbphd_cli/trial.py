@@ -82,6 +82,8 @@ def run_trial(cfg: DictConfig, trial: int) -> tuple[Truth, Measurements, Trace, 
         "mass_kg": truth.meat.mass,
         "volume_m3": truth.meat.volume,
         "steps": n,
+        **{f"true_start_{a}_cm": float(v) * 100 for a, v in zip("xyz", truth.cog[0])},
+        **{f"true_end_{a}_cm": float(v) * 100 for a, v in zip("xyz", truth.cog[-1])},
         **{f"prior_{k}": float(v) for k, v in zip(("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"), m0)},
     })
     return truth, meas, trace, summary, per_step

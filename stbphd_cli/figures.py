@@ -1,0 +1,134 @@
+"""The report's figures (matplotlib, PNG): paper Figures 1/3 (3-D trajectories), 4 (error vs
+time), 5 (the gamma ablation) and 7-9 (the mass x loss grid with force and loss markers)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from stbphd_cli.report import TABLE4_ROWS, mean_ci, paper_values, select  # noqa: E402
+
+DPI = 100
+
+
+def save(fig, path: Path) -> Path:
+    """Atomic PNG write."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    fig.savefig(tmp, dpi=DPI)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def steps_of(runs: pd.DataFrame) -> pd.DataFrame:
+    return pd.concat([pd.read_parquet(Path(d) / "trials.parquet").assign(run_dir=d)
+                      for d in runs["run_dir"].unique()], ignore_index=True)
+
+
+def trajectories(df: pd.DataFrame, out: Path) -> Path | None:
+    t4 = select(df, "table4")
+    if t4.empty:
+        return None
+    fig = plt.figure(figsize=(12, 10))
+    for i, (label, name) in enumerate(TABLE4_ROWS):
+        runs = t4[t4["filter"] == name]
+        if runs.empty:
+            continue
+        s = steps_of(runs.head(1))
+        s = s[s["trial"] == s["trial"].min()]
+        ax = fig.add_subplot(3, 3, i + 1, projection="3d")
+        ax.plot(s["true_x_m"] * 100, s["true_y_m"] * 100, s["true_z_m"] * 100, "b-", label="true")
+        ax.scatter(s["est_x_m"] * 100, s["est_y_m"] * 100, s["est_z_m"] * 100, c="r", s=4, label="estimate")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("x cm", fontsize=7)
+        ax.set_ylabel("y cm", fontsize=7)
+        ax.set_zlabel("z cm", fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.legend(*fig.axes[0].get_legend_handles_labels(), loc="upper right")
+    fig.suptitle("True vs estimated CoG trajectory, first trial (cf. paper Figs. 1, 3)")
+    return save(fig, out / "fig_table4_trajectories.png")
+
+
+def error_vs_time(df: pd.DataFrame, out: Path) -> Path | None:
+    t4 = select(df, "table4")
+    if t4.empty:
+        return None
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for label, name in TABLE4_ROWS:
+        runs = t4[t4["filter"] == name]
+        if runs.empty:
+            continue
+        s = steps_of(runs)
+        m = s.groupby("t")["error_cm"].mean()
+        ax.plot(m.index, m.values, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("mean position error (cm)")
+    ax.set_title("Error vs time, mean over trials (cf. paper Fig. 4)")
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    return save(fig, out / "fig_table4_error_vs_time.png")
+
+
+def gamma_ablation(df: pd.DataFrame, out: Path) -> Path | None:
+    t5 = select(df, "table5")
+    if t5.empty:
+        return None
+    paper = paper_values("table5")
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+    for ax, (metric, label) in zip(axes, (("ospa_pct", "OSPA (%)"), ("atcd_pct", "ATCD (%)"), ("mean_error_cm", "d̄ (cm)"))):
+        g = sorted(t5["gamma"].unique())
+        stats_ = [mean_ci(t5[t5["gamma"] == x][metric].to_numpy()) for x in g]
+        ax.errorbar(g, [s[0] for s in stats_], yerr=[s[1] for s in stats_], fmt="o-", capsize=3, label="ours (95 % CI)")
+        pg = [x for x in (0, 0.3, 0.5, 0.7, 1) if (f"gamma={x:g}", metric) in paper]
+        ax.plot(pg, [paper[(f"gamma={x:g}", metric)] for x in pg], "s--", label="paper")
+        ax.set_xlabel("γ")
+        ax.set_title(label)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Error-compensation weight ablation (cf. paper Fig. 5, Table 5)")
+    fig.tight_layout()
+    return save(fig, out / "fig_table5_gamma.png")
+
+
+def mass_loss_grid(df: pd.DataFrame, out: Path) -> Path | None:
+    t7 = select(df, "table7")
+    if t7.empty:
+        return None
+    masses, losses = sorted(t7["mass"].unique()), sorted(t7["loss"].unique())
+    fig, axes = plt.subplots(len(masses), len(losses), figsize=(12, 9), sharex=True, squeeze=False)
+    for i, m in enumerate(masses):
+        for j, lo in enumerate(losses):
+            ax = axes[i][j]
+            runs = t7[np.isclose(t7["mass"], m) & np.isclose(t7["loss"], lo)]
+            if runs.empty:
+                ax.set_axis_off()
+                continue
+            s = steps_of(runs.head(1))
+            s = s[s["trial"] == s["trial"].min()]
+            ax.plot(s["t"], s["force_true_z_n"], "k-", lw=1, label="true F_z")
+            ax.plot(s["t"], s["force_z_n"], ".", ms=2, label="measured F_z")
+            lost = s.loc[~s["available"], "t"]
+            ax.plot(lost, np.full(len(lost), s["force_true_z_n"].min()), "rx", ms=4, label="lost F/T step")
+            o = mean_ci(runs["ospa_pct"].to_numpy())
+            ax.set_title(f"{m:g} kg, loss {lo:.0%}: OSPA {o[0]:.1f} %", fontsize=9)
+            ax.tick_params(labelsize=7)
+    axes[0][0].legend(fontsize=7)
+    fig.supxlabel("time (s)")
+    fig.supylabel("grasp force z (N)")
+    fig.suptitle("Mass x loss grid: force feedback and data loss (cf. paper Figs. 7-9)")
+    fig.tight_layout()
+    return save(fig, out / "fig_table7_grid.png")
+
+
+def all_figures(df: pd.DataFrame, out: Path) -> list[Path]:
+    figs = [f(df, out) for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid)]
+    return [f for f in figs if f is not None]

@@ -1,0 +1,241 @@
+"""`stbphd report`: our numbers beside the paper's, per table, as Markdown and CSV, with
+figures and a verdict on each of the paper's claims.
+
+runs (Parquet + .hydra/config.yaml) -> one summary frame -> per-table aggregation
+(mean, 95 % t-interval, N) -> paper values from data/paper_tables.csv -> files.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from stbphd_cli.io import read_metadata
+
+log = logging.getLogger("stbphd")
+PAPER_CSV = Path(__file__).resolve().parent.parent / "data" / "paper_tables.csv"
+NOT_IN_PAPER = "— (not in the paper)"
+
+METRICS = {  # column -> label
+    "ospa_pct": "OSPA (%)", "atcd_pct": "ATCD (%)", "mean_error_cm": "d̄ (cm)",
+    "comp_time_s": "Comp. Time (s)", "tc_time_s": "TC Time (s)",
+}
+NO_TC = "n/a: needs the closed-loop controller (issue 6)"
+# Paper's method names -> our registry names (docs/method.md §7).
+TABLE4_ROWS = [("MGSTM-LMB", "lmb"), ("TPMBM Filter", "tpmbm"), ("PHD-HA", "phd_ha"),
+               ("DOA-AVS", "smc_phd"), ("STB-PHD", "stb_phd"), ("Starting Point", "starting_point"),
+               ("GM-PHD (ours)", "gm_phd"), ("KF (ours)", "kf"), ("UKF (ours)", "ukf")]
+TABLE3_ROWS = [(f"Track ({i + 1})", f"sim_v{v}") for i, v in enumerate(("020", "025", "030", "035", "040", "045"))]
+
+
+@dataclass(frozen=True)
+class Run:
+    path: Path
+    config_hash: str
+    mtime: float
+
+
+def discover(paths: list[Path]) -> list[Run]:
+    """Every complete run under `paths` (a run: a .hydra/config.yaml beside both Parquet
+    files written for that config); incomplete ones are skipped with a warning; re-runs of
+    the same config keep the newest."""
+    found: dict[str, Run] = {}
+    for root in paths:
+        for cfg in sorted(Path(root).rglob(".hydra/config.yaml")):
+            d = cfg.parent.parent
+            if d.parts and "report" in d.parts[-1:]:
+                continue
+            try:
+                hashes = {read_metadata(d / n).get("stbphd.config_hash") for n in ("trials.parquet", "summary.parquet")}
+            except Exception as e:
+                log.warning("skipping incomplete run %s: %s", d, " ".join(str(e).split())[:120])
+                continue
+            if len(hashes) != 1 or None in hashes:
+                log.warning("skipping incomplete run %s: its Parquet files are from different configs", d)
+                continue
+            run = Run(d, hashes.pop(), (d / "summary.parquet").stat().st_mtime)
+            if run.config_hash not in found or found[run.config_hash].mtime < run.mtime:
+                found[run.config_hash] = run
+    return sorted(found.values(), key=lambda r: str(r.path))
+
+
+def load_summaries(runs: list[Run]) -> pd.DataFrame:
+    frames = []
+    for r in runs:
+        df = pd.read_parquet(r.path / "summary.parquet")
+        df["run_dir"] = str(r.path)
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def mean_ci(values: np.ndarray) -> tuple[float, float, int]:
+    """Mean, half-width of the 95 % Student-t interval, N (finite values only)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = v.size
+    if n == 0:
+        return float("nan"), float("nan"), 0
+    if n == 1:
+        return float(v[0]), float("nan"), 1
+    return float(v.mean()), float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / np.sqrt(n)), n
+
+
+def paper_values(table: str, path: Path = PAPER_CSV) -> dict[tuple[str, str], float]:
+    p = pd.read_csv(path)
+    p = p[p["table"] == table]
+    return {(r.row, r.metric): float(r.value) for r in p.itertuples()}
+
+
+def fmt(mean: float, ci: float, n: int, digits: int = 3) -> str:
+    if n == 0:
+        return "n/a: no runs"
+    if not np.isfinite(ci):
+        return f"{mean:.{digits}g} (N=1, no interval)"
+    return f"{mean:.{digits}g} ± {ci:.2g} (N={n})"
+
+
+def build_table(rows: list[tuple[str, pd.DataFrame]], metrics: list[str], paper: dict,
+                missing: dict[str, str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Markdown-ready and numeric tables: for each row label and metric, the paper's value
+    beside ours. `missing` gives a reason per metric we cannot compute."""
+    missing = missing or {}
+    md, num = [], []
+    for label, df in rows:
+        m_row, n_row = {"row": label}, {"row": label}
+        for metric in metrics:
+            pv = paper.get((label, metric))
+            m_row[f"{METRICS.get(metric, metric)} paper"] = NOT_IN_PAPER if pv is None else f"{pv:g}"
+            n_row[f"{metric}_paper"] = np.nan if pv is None else pv
+            if metric in missing:
+                m_row[f"{METRICS.get(metric, metric)} ours"] = missing[metric]
+                mean, ci, n = np.nan, np.nan, 0
+            elif df.empty or metric not in df:
+                m_row[f"{METRICS.get(metric, metric)} ours"] = "n/a: no runs for this row"
+                mean, ci, n = np.nan, np.nan, 0
+            else:
+                mean, ci, n = mean_ci(df[metric].to_numpy())
+                m_row[f"{METRICS.get(metric, metric)} ours"] = fmt(mean, ci, n) if n else "n/a: not available (no ground truth)"
+            n_row.update({f"{metric}_mean": mean, f"{metric}_ci95": ci, f"{metric}_n": n})
+        md.append(m_row)
+        num.append(n_row)
+    return pd.DataFrame(md), pd.DataFrame(num)
+
+
+def select(df: pd.DataFrame, tag: str, **eq) -> pd.DataFrame:
+    if df.empty:
+        return df
+    out = df[df["tag"] == tag]
+    for k, v in eq.items():
+        out = out[np.isclose(out[k], v)] if isinstance(v, float) else out[out[k] == v]
+    return out
+
+
+def table4(df: pd.DataFrame):
+    rows = [(label, select(df, "table4", filter=name)) for label, name in TABLE4_ROWS]
+    return build_table(rows, list(METRICS), paper_values("table4"), {"tc_time_s": NO_TC})
+
+
+def table5(df: pd.DataFrame):
+    rows = [(f"gamma={g:g}", select(df, "table5", gamma=float(g))) for g in (0, 0.3, 0.5, 0.7, 1)]
+    return build_table(rows, ["ospa_pct", "atcd_pct", "mean_error_cm", "comp_time_s"], paper_values("table5"))
+
+
+def table7(df: pd.DataFrame):
+    rows = [(f"mass={m} loss={lo}", select(df, "table7", mass=float(m), loss=float(lo)))
+            for m in ("5.25", "5.42", "5.74") for lo in ("0.05", "0.10", "0.15")]
+    return build_table(rows, list(METRICS), paper_values("table7"), {"tc_time_s": NO_TC})
+
+
+def table3(df: pd.DataFrame):
+    metrics = [f"{w}_{a}" for w in ("initial", "end") for a in "xyz"]
+    renamed = df.rename(columns={f"true_start_{a}_cm": f"initial_{a}" for a in "xyz"} |
+                        {f"true_end_{a}_cm": f"end_{a}" for a in "xyz"}) if not df.empty else df
+    rows = [(label, select(renamed, "table3", meat=name)) for label, name in TABLE3_ROWS]
+    return build_table(rows, metrics + ["mean_error_cm"], paper_values("table3"))
+
+
+TABLES = {"table3": table3, "table4": table4, "table5": table5, "table7": table7}
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def claims(df: pd.DataFrame) -> list[str]:
+    """Each of the paper's qualitative claims, and whether our runs support it."""
+    out = []
+    t4 = select(df, "table4")
+    if not t4.empty:
+        means = t4.groupby("filter")[["ospa_pct", "mean_error_cm"]].mean()
+        best_o, best_d = means["ospa_pct"].idxmin(), means["mean_error_cm"].idxmin()
+        ok = best_o == "stb_phd" and best_d == "stb_phd"
+        out.append(f"**STB-PHD best on OSPA and d̄ (Table 4): {'supported' if ok else 'not supported'}.** "
+                   f"Lowest mean OSPA: {best_o} ({means.loc[best_o, 'ospa_pct']:.2f} %; stb_phd "
+                   f"{means.loc['stb_phd', 'ospa_pct']:.2f} %); lowest d̄: {best_d} "
+                   f"({means.loc[best_d, 'mean_error_cm']:.3f} cm; stb_phd {means.loc['stb_phd', 'mean_error_cm']:.3f} cm)."
+                   if "stb_phd" in means.index else "**STB-PHD best (Table 4):** no stb_phd runs.")
+    t5 = select(df, "table5")
+    if not t5.empty:
+        o = t5.groupby("gamma")["ospa_pct"].mean()
+        g_best = float(o.idxmin())
+        u = g_best not in (o.index.min(), o.index.max())
+        ok = u and abs(g_best - 0.7) <= 0.2
+        out.append(f"**U-shaped γ curve with its optimum near 0.7 (Table 5): {'supported' if ok else 'not supported'}.** "
+                   f"Mean OSPA by γ: " + ", ".join(f"{g:g}: {v:.2f} %" for g, v in o.items())
+                   + f"; minimum at γ = {g_best:g}{' (interior)' if u else ' (an end point: no U shape)'}.")
+    t7 = select(df, "table7")
+    if not t7.empty:
+        by_loss = t7.groupby("loss")["ospa_pct"].mean()
+        by_mass = t7.groupby("mass")["ospa_pct"].mean()
+        r_loss, r_mass = by_loss.max() - by_loss.min(), by_mass.max() - by_mass.min()
+        out.append(f"**Loss rate raises OSPA more than mass does (Table 7): {'supported' if r_loss > r_mass else 'not supported'}.** "
+                   f"Range of mean OSPA over loss rates {r_loss:.2f} points, over masses {r_mass:.2f} points.")
+        fit = stats.linregress(t7["mass_kg"], t7["comp_time_s"])
+        ok = fit.pvalue < 0.05 and fit.slope > 0
+        out.append(f"**Computation time linear in mass (Table 7): {'supported' if ok else 'not supported'}.** "
+                   f"Least-squares slope {fit.slope * 1e3:.3g} ms/kg (p = {fit.pvalue:.2g}, R² = {fit.rvalue ** 2:.2f}, "
+                   f"N = {len(t7)}). With the point-mass dynamics the filter's cost does not depend on the mass; "
+                   "the paper's trend would come from the FEM body's element count, which the filter never sees.")
+    return out
+
+
+def write_report(paths: list[Path], out: Path) -> list[Path]:
+    from stbphd_cli import figures
+
+    runs = discover(paths)
+    df = load_summaries(runs)
+    if df.empty:
+        raise FileNotFoundError(f"no complete runs under {', '.join(map(str, paths))}")
+    if "tag" not in df:
+        df["tag"] = ""
+    written = []
+    sections = ["# stbphd reproduction report", "",
+                f"{len(runs)} runs, {len(df)} trials, from {', '.join(map(str, paths))}. Our values: mean ± "
+                "half-width of the 95 % t-interval over trials, with N. Paper values (labelled *paper*) come "
+                f"from `data/paper_tables.csv` (Li et al., Symmetry 2025, 17(11), 1857). Our percentages are of "
+                "the OSPA cut-off c (docs/metrics.md), the paper does not define its own: compare trends, not "
+                "absolute percentages. Dynamics used: " + ", ".join(sorted(df["dynamics"].unique())) + ".", ""]
+    for name, fn in TABLES.items():
+        md, num = fn(df)
+        atomic_write_text(out / f"{name}.md", md.to_markdown(index=False) + "\n")
+        atomic_write_text(out / f"{name}.csv", num.to_csv(index=False))
+        written += [out / f"{name}.md", out / f"{name}.csv"]
+        sections += [f"## {name.capitalize()}", "", md.to_markdown(index=False), ""]
+    figs = figures.all_figures(df, out)
+    written += figs
+    sections += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    sections += ["## The paper's claims against our runs", ""] + [f"- {c}" for c in claims(df)] + [""]
+    atomic_write_text(out / "report.md", "\n".join(sections))
+    written.append(out / "report.md")
+    return written
