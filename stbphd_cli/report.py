@@ -161,6 +161,20 @@ def table3(df: pd.DataFrame):
     return build_table(rows, metrics + ["mean_error_cm"], paper_values("table3"))
 
 
+def recordings_table(rec: pd.DataFrame) -> pd.DataFrame:
+    """One row per recorded run: the metrics that need no truth, and the truth-based ones or
+    why they are missing."""
+    rows = []
+    for r in rec.itertuples():
+        row = {"recording": r.source, "filter": r.filter, "loss fraction": f"{r.loss_fraction:.3f}",
+               "Comp. Time (s)": f"{r.comp_time_s:.4g}"}
+        for metric in ("ospa_pct", "atcd_pct", "mean_error_cm"):
+            v = getattr(r, metric)
+            row[METRICS[metric]] = f"{v:.3g}" if np.isfinite(v) else "n/a: the recording has no ground truth"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 TABLES = {"table3": table3, "table4": table4, "table5": table5, "table7": table7}
 
 
@@ -232,6 +246,12 @@ def write_report(paths: list[Path], out: Path) -> list[Path]:
         atomic_write_text(out / f"{name}.csv", num.to_csv(index=False))
         written += [out / f"{name}.md", out / f"{name}.csv"]
         sections += [f"## {name.capitalize()}", "", md.to_markdown(index=False), ""]
+    rec = df[df["source"] != "simulator"] if "source" in df else df.iloc[0:0]
+    if not rec.empty:
+        md = recordings_table(rec)
+        atomic_write_text(out / "recordings.md", md.to_markdown(index=False) + "\n")
+        written.append(out / "recordings.md")
+        sections += ["## Recordings", "", md.to_markdown(index=False), ""]
     figs = figures.all_figures(df, out)
     written += figs
     sections += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]

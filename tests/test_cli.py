@@ -97,12 +97,12 @@ def test_cfg_help_version_and_completion(tmp_path):
     r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd run filter=g"})
     assert "filter=gm_phd" in r.stdout.split()
     r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd r"})
-    assert r.stdout.split() == ["run"]
+    assert r.stdout.split() == ["run", "report", "reproduce"]
     r = stbphd("run", "-sc", "install=bash", cwd=tmp_path)
     assert "complete" in r.stdout and "stbphd" in r.stdout
     assert not any(tmp_path.iterdir())
     r = stbphd("nope", cwd=tmp_path)
-    assert r.returncode == 2 and "available: run" in r.stderr
+    assert r.returncode == 2 and "available: run, export, report, reproduce" in r.stderr
 
 
 @pytest.mark.slow

@@ -130,6 +130,10 @@ def test_recording_without_truth_gives_estimates_and_marks_metrics_unavailable(t
     assert np.isfinite(s["comp_time_s"])
     steps = pd.read_parquet(d / "trials.parquet")
     assert steps["est_x_m"].notna().mean() > 0.9 and steps["true_x_m"].isna().all()
+    r = stbphd("report", str(tmp_path / "outputs"), "--out", str(tmp_path / "rep"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "rep" / "recordings.md").read_text()
+    assert "synthetic_grasp_no_truth.csv" in text and "n/a: the recording has no ground truth" in text
 
 
 def test_wrench_cog_by_hand():
