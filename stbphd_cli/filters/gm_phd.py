@@ -25,7 +25,7 @@ import numpy as np
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, gm_phd_predict, gm_phd_update, prune_merge_cap
+from stbphd_cli.gaussian import GaussianMixture, gm_phd_cycle, gm_phd_predict, gm_phd_update, prune_merge_cap
 from stbphd_cli.registry import FILTERS
 
 
@@ -106,6 +106,7 @@ class GmPhd:
     p_detect: float
     kappa: float  # clutter intensity per m^3
     Q_missing: np.ndarray
+    Q_lost: np.ndarray  # Q + Q_missing
     birth_weight: float
     birth_cov: np.ndarray
     prune_threshold: float
@@ -121,6 +122,7 @@ class GmPhd:
             p_detect=float(p.p_detect),
             kappa=clutter_intensity(p),
             Q_missing=model.accel_cov(float(p.missing_accel_std)),
+            Q_lost=model.Q + model.accel_cov(float(p.missing_accel_std)),
             birth_weight=float(p.birth_weight),
             birth_cov=diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
             prune_threshold=float(p.prune_threshold),
@@ -136,22 +138,36 @@ class GmPhd:
         # Before the first F/T sample the best control guess is "held against gravity": u = 0.
         return PhdState(gm, np.zeros(3), m0.copy())
 
-    def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
-        """Surviving components moved by the model with control u; re-acquisition birth if
-        the track is lost. u = None: a lost step, so hold the last control and inflate by
-        Q_missing."""
-        mdl, gm = self.model, s.gm
-        Q = mdl.Q if u is not None else mdl.Q + self.Q_missing
-        u_eff = s.last_u if u is None else u
+    def prediction_terms(self, s: PhdState, u: np.ndarray | None):
+        """(Q, B u, birth arrays, held control, anchor) of a step. u = None: a lost step, so
+        hold the last control and inflate by Q_missing; re-acquisition birth if the track is
+        lost."""
+        gm, mdl = s.gm, self.model
+        lost = u is None
+        u_eff = s.last_u if lost else u
         # The mixture is kept sorted heaviest first (reduce), so row 0 is the last belief.
         anchor = gm.means[0] if gm.size else s.anchor
         if self.birth_weight > 0 and gm.weights.sum() < self.extract_threshold:
             birth = (np.array([self.birth_weight]), anchor[None, :].copy(), self.birth_cov[None])
         else:
             birth = NO_BIRTH
-        gm = GaussianMixture(*gm_phd_predict(gm.weights, gm.means, gm.covs, mdl.F, Q,
-                                             mdl.B @ u_eff, self.p_survival, *birth))
+        return (self.Q_lost if lost else mdl.Q), mdl.B @ u_eff, birth, u_eff, anchor
+
+    def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
+        """Surviving components moved by the model with control u (birth as above)."""
+        Q, Bu, birth, u_eff, anchor = self.prediction_terms(s, u)
+        gm = GaussianMixture(*gm_phd_predict(s.gm.weights, s.gm.means, s.gm.covs, self.model.F, Q,
+                                             Bu, self.p_survival, *birth))
         return PhdState(gm, u_eff, anchor)
+
+    def cycle(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> PhdState:
+        """predict, update (if the F/T sample arrived) and reduce, in one compiled call."""
+        Q, Bu, birth, u_eff, anchor = self.prediction_terms(s, u)
+        mdl, gm = self.model, s.gm
+        out = gm_phd_cycle(gm.weights, gm.means, gm.covs, mdl.F, Q, Bu, self.p_survival, *birth,
+                           Z, mdl.H, mdl.R, self.p_detect, self.kappa, self.prune_threshold,
+                           self.merge_threshold, self.max_components, u is not None)
+        return PhdState(GaussianMixture(*out), u_eff, anchor)
 
     def update(self, s: PhdState, Z: np.ndarray, R: np.ndarray | None = None) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3) under observation
@@ -174,7 +190,6 @@ class GmPhd:
         return gm.means[:k, :3], gm.covs[0, :3, :3]
 
     def step(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdState, StepOutput]:
-        s = self.predict(s, u)
-        s = self.update(s, Z) if u is not None else replace(s, gm=self.reduce(s.gm))
+        s = self.cycle(s, u, Z)
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)

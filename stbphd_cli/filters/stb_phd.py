@@ -118,8 +118,7 @@ class StbPhd:
         prev = s.phd.gm
         base = prev.means[int(np.argmax(prev.weights))] if (self.one_step and prev.size) else s.ref
         ref = mdl.F @ base + mdl.B @ u_eff
-        st = phd.predict(s.phd, u)
-        st = phd.update(st, Z) if u is not None else replace(st, gm=phd.reduce(st.gm))
+        st = phd.cycle(s.phd, u, Z)
         gm = st.gm
         if gm.size == 0:
             est, cov = phd.estimate(gm)
