@@ -11,6 +11,7 @@ defaults:
   - dropout: bernoulli
   - sensor: ft_camera
   - source: simulator
+  - controller: none
   - experiment: null
 
 loss: 0.05        # F/T data-loss rate, in [0, 1)
@@ -28,6 +29,13 @@ fail_fast: false  # multirun: stop at the first failed job (default: run the res
 gripper:
   lift_accel_cm_s2: 0.56          # with the 2 cm/s start: ~17 cm rise over 5 s (Table 3)
   waypoints_cm: [[0.0, 0.0], [0.4, 0.9], [-0.2, 1.8], [-0.6, 1.9]]
+
+grasp:                            # slip and TC Time (docs/metrics.md)
+  friction_mu: 0.08               # paper: 0.05-0.1
+  claw_normal_force_n: 80.0
+  moment_threshold_cm: 1.0        # stable: moment < M g x 1 cm ...
+  speed_threshold_cm_s: 1.0       # ... and CoG speed relative to the gripper < 1 cm/s ...
+  dwell_s: 0.5                    # ... for 0.5 s
 
 metrics:
   ospa_c_cm: 5.0    # OSPA cut-off c; all *_pct metrics are percent of c

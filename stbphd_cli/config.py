@@ -14,7 +14,8 @@ from typing import Any, Callable, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from stbphd_cli.registry import DYNAMICS, FILTERS, load_plugins
+from stbphd_cli.controller import ControllerParams
+from stbphd_cli.registry import CONTROLLERS, DYNAMICS, FILTERS, load_plugins
 
 
 @dataclass
@@ -108,6 +109,17 @@ class RecordingSchema:
 
 
 @dataclass
+class GraspSchema:
+    """When the grasp slips and when it counts as stable (stbphd_cli/grasp.py)."""
+
+    friction_mu: float = 0.08  # claw friction coefficient (paper: 0.05-0.1)
+    claw_normal_force_n: float = 80.0  # normal force of each claw
+    moment_threshold_cm: float = 1.0  # stable: moment below M g times this lateral offset
+    speed_threshold_cm_s: float = 1.0  # ... and CoG speed relative to the gripper below this
+    dwell_s: float = 0.5  # ... for this long
+
+
+@dataclass
 class MetricsSchema:
     ospa_c_cm: float = 5.0  # OSPA cut-off c; percentages are of c
     ospa_p: float = 2.0  # OSPA order p
@@ -124,6 +136,8 @@ class RunSchema:
     gripper: GripperSchema = field(default_factory=GripperSchema)
     metrics: MetricsSchema = field(default_factory=MetricsSchema)
     source: SourceSchema = field(default_factory=SourceSchema)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    grasp: GraspSchema = field(default_factory=GraspSchema)
     recording: RecordingSchema = field(default_factory=RecordingSchema)
     # Shorthands interpolated into the groups.
     loss: float = 0.05
@@ -199,6 +213,11 @@ CHECKS: list[Check] = [
     ("recording.sensor_rotation_rpy_deg", lambda v: len(v) == 3, "3 angles"),
     ("recording.sensor_offset_cm", lambda v: len(v) == 3, "3 coordinates"),
     ("recording.tare_s", *_nonneg),
+    ("grasp.friction_mu", *_nonneg),
+    ("grasp.claw_normal_force_n", *_nonneg),
+    ("grasp.moment_threshold_cm", *_pos),
+    ("grasp.speed_threshold_cm_s", *_pos),
+    ("grasp.dwell_s", *_pos),
     ("metrics.ospa_c_cm", *_pos),
     ("metrics.ospa_p", lambda v: v >= 1, ">= 1"),
     ("metrics.atcd_window", lambda v: v >= 1, ">= 1"),
@@ -219,6 +238,7 @@ def validate(cfg: DictConfig) -> list[str]:
     checks = list(CHECKS)
     checks += [(f"filter.{k}", f, a) for k, f, a in FILTERS.get(cfg.filter.name).CHECKS]
     checks += [(f"dynamics.{k}", f, a) for k, f, a in DYNAMICS.get(cfg.dynamics.name).CHECKS]
+    checks += [(f"controller.{k}", f, a) for k, f, a in CONTROLLERS.get(cfg.controller.name).CHECKS]
     for key, ok, allowed in checks:
         value = _get(cfg, key)
         try:

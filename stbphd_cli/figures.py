@@ -41,7 +41,7 @@ def trajectories(df: pd.DataFrame, out: Path) -> Path | None:
         return None
     fig = plt.figure(figsize=(12, 10))
     for i, (label, name) in enumerate(TABLE4_ROWS):
-        runs = t4[t4["filter"] == name]
+        runs = t4[(t4["filter"] == name) & (t4["controller"] == "none")] if "controller" in t4 else t4[t4["filter"] == name]
         if runs.empty:
             continue
         s = steps_of(runs.head(1))
@@ -65,7 +65,7 @@ def error_vs_time(df: pd.DataFrame, out: Path) -> Path | None:
         return None
     fig, ax = plt.subplots(figsize=(9, 5))
     for label, name in TABLE4_ROWS:
-        runs = t4[t4["filter"] == name]
+        runs = t4[(t4["filter"] == name) & (t4["controller"] == "none")] if "controller" in t4 else t4[t4["filter"] == name]
         if runs.empty:
             continue
         s = steps_of(runs)
@@ -109,6 +109,8 @@ def mass_loss_grid(df: pd.DataFrame, out: Path) -> Path | None:
         for j, lo in enumerate(losses):
             ax = axes[i][j]
             runs = t7[np.isclose(t7["mass"], m) & np.isclose(t7["loss"], lo)]
+            if "controller" in runs:
+                runs = runs[runs["controller"] == "none"]
             if runs.empty:
                 ax.set_axis_off()
                 continue
@@ -129,6 +131,35 @@ def mass_loss_grid(df: pd.DataFrame, out: Path) -> Path | None:
     return save(fig, out / "fig_table7_grid.png")
 
 
+def posture_correction(df: pd.DataFrame, out: Path) -> Path | None:
+    """Paper Fig. 10: measured, predicted, reference and corrected CoG, as the lateral offset
+    from the grasp centre (what the correction drives to zero), STB-PHD, first trial."""
+    t4 = select(df, "table4")
+    if t4.empty or "controller" not in t4:
+        return None
+    runs = {c: t4[(t4["filter"] == "stb_phd") & (t4["controller"] == c)] for c in ("none", "posture")}
+    if any(r.empty for r in runs.values()):
+        return None
+    steps = {c: (lambda s: s[s["trial"] == s["trial"].min()])(steps_of(r.head(1))) for c, r in runs.items()}
+    on, off = steps["posture"], steps["none"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for ax, a in zip(axes, "xy"):
+        g = on[f"grip_{a}_m"]
+        ax.plot(on["t"], (on[f"obs_{a}_m"] - g) * 100, ".", ms=3, color="0.6", label="measured CoG")
+        ax.plot(on["t"], (on[f"est_{a}_m"] - g) * 100, "ro", ms=3, mfc="none", label="predicted (STB-PHD)")
+        ax.plot(on["t"], (on[f"ref_{a}_m"] - g) * 100, "r--", lw=1, label="reference (dynamics)")
+        ax.plot(on["t"], (on[f"true_{a}_m"] - g) * 100, "r*-", ms=3, lw=0.8, label="corrected CoG (true)")
+        ax.plot(off["t"], (off[f"true_{a}_m"] - off[f"grip_{a}_m"]) * 100, "b-", label="uncorrected CoG (true)")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylabel(f"{a} offset from grasp centre (cm)")
+    axes[0].legend(fontsize=8, ncol=2)
+    axes[1].set_xlabel("time (s)")
+    fig.suptitle("Posture correction from the predicted CoG (cf. paper Fig. 10)")
+    fig.tight_layout()
+    return save(fig, out / "fig_posture_correction.png")
+
+
 def all_figures(df: pd.DataFrame, out: Path) -> list[Path]:
-    figs = [f(df, out) for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid)]
+    figs = [f(df, out) for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid,
+                                 posture_correction)]
     return [f for f in figs if f is not None]

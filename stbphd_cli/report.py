@@ -25,9 +25,10 @@ NOT_IN_PAPER = "— (not in the paper)"
 
 METRICS = {  # column -> label
     "ospa_pct": "OSPA (%)", "atcd_pct": "ATCD (%)", "mean_error_cm": "d̄ (cm)",
-    "comp_time_s": "Comp. Time (s)", "tc_time_s": "TC Time (s)",
+    "comp_time_s": "Comp. Time (s)", "tc_time_s": "TC Time (s)", "success": "Success rate",
 }
-NO_TC = "n/a: needs the closed-loop controller (issue 6)"
+TRACKING = ["ospa_pct", "atcd_pct", "mean_error_cm", "comp_time_s"]
+GRASPING = ["tc_time_s", "success"]
 # Paper's method names -> our registry names (docs/method.md §7).
 TABLE4_ROWS = [("MGSTM-LMB", "lmb"), ("TPMBM Filter", "tpmbm"), ("PHD-HA", "phd_ha"),
                ("DOA-AVS", "smc_phd"), ("STB-PHD", "stb_phd"), ("Starting Point", "starting_point"),
@@ -137,20 +138,33 @@ def select(df: pd.DataFrame, tag: str, **eq) -> pd.DataFrame:
     return out
 
 
+def tracking_and_grasping(rows: list[tuple[str, pd.DataFrame]], paper: dict):
+    """Tracking metrics from the open-loop runs (controller none: every method on the same
+    trajectories); TC Time and success from the runs with posture correction (TC Time over
+    the successful grasps)."""
+    loop = lambda d, c: d[d["controller"] == c] if not d.empty and "controller" in d else d.iloc[0:0]  # noqa: E731
+    md1, num1 = build_table([(lb, loop(d, "none")) for lb, d in rows], TRACKING, paper)
+    ok = [(lb, loop(d, "posture")) for lb, d in rows]
+    ok = [(lb, d.assign(tc_time_s=d["tc_time_s"].where(d["success"]), success=d["success"].astype(float)))
+          if not d.empty else (lb, d) for lb, d in ok]
+    md2, num2 = build_table(ok, GRASPING, paper)
+    return (pd.concat([md1, md2.drop(columns="row")], axis=1), pd.concat([num1, num2.drop(columns="row")], axis=1))
+
+
 def table4(df: pd.DataFrame):
     rows = [(label, select(df, "table4", filter=name)) for label, name in TABLE4_ROWS]
-    return build_table(rows, list(METRICS), paper_values("table4"), {"tc_time_s": NO_TC})
+    return tracking_and_grasping(rows, paper_values("table4"))
 
 
 def table5(df: pd.DataFrame):
     rows = [(f"gamma={g:g}", select(df, "table5", gamma=float(g))) for g in (0, 0.3, 0.5, 0.7, 1)]
-    return build_table(rows, ["ospa_pct", "atcd_pct", "mean_error_cm", "comp_time_s"], paper_values("table5"))
+    return build_table(rows, TRACKING, paper_values("table5"))
 
 
 def table7(df: pd.DataFrame):
     rows = [(f"mass={m} loss={lo}", select(df, "table7", mass=float(m), loss=float(lo)))
             for m in ("5.25", "5.42", "5.74") for lo in ("0.05", "0.10", "0.15")]
-    return build_table(rows, list(METRICS), paper_values("table7"), {"tc_time_s": NO_TC})
+    return tracking_and_grasping(rows, paper_values("table7"))
 
 
 def table3(df: pd.DataFrame):
@@ -190,6 +204,7 @@ def claims(df: pd.DataFrame) -> list[str]:
     """Each of the paper's qualitative claims, and whether our runs support it."""
     out = []
     t4 = select(df, "table4")
+    t4 = t4[t4["controller"] == "none"] if "controller" in t4 else t4
     if not t4.empty:
         means = t4.groupby("filter")[["ospa_pct", "mean_error_cm"]].mean()
         best_o, best_d = means["ospa_pct"].idxmin(), means["mean_error_cm"].idxmin()
@@ -209,6 +224,7 @@ def claims(df: pd.DataFrame) -> list[str]:
                    f"Mean OSPA by γ: " + ", ".join(f"{g:g}: {v:.2f} %" for g, v in o.items())
                    + f"; minimum at γ = {g_best:g}{' (interior)' if u else ' (an end point: no U shape)'}.")
     t7 = select(df, "table7")
+    t7 = t7[t7["controller"] == "none"] if "controller" in t7 else t7
     if not t7.empty:
         by_loss = t7.groupby("loss")["ospa_pct"].mean()
         by_mass = t7.groupby("mass")["ospa_pct"].mean()

@@ -24,7 +24,8 @@ log = logging.getLogger("stbphd")
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
 SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ cm"),
          ("rmse_cm", "RMSE cm"), ("track_loss", "loss frac"), ("nees", "NEES"),
-         ("compensated_fraction", "comp frac"), ("comp_time_s", "time s"))
+         ("compensated_fraction", "comp frac"), ("comp_time_s", "time s"),
+         ("tc_time_s", "TC time s"), ("success", "success"), ("peak_moment_nm", "peak moment N m"))
 
 
 def job_keys(cfg: DictConfig, trial: int) -> dict:
@@ -32,7 +33,7 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
         "filter": cfg.filter.name, "family": cfg.filter.get("family", cfg.filter.name),
         "source": cfg.source.name if cfg.source.name == "simulator" else str(cfg.recording.path),
         "dynamics": cfg.dynamics.name, "meat": cfg.meat.name, "dropout": cfg.dropout.name,
-        "sensor": cfg.sensor.name, "loss": float(cfg.loss),
+        "sensor": cfg.sensor.name, "controller": cfg.controller.name, "loss": float(cfg.loss),
         "mass": float("nan") if cfg.mass is None else float(cfg.mass),
         "gamma": float(cfg.gamma), "seed": int(cfg.seed), "trial": trial,
         "tag": cfg.tag or "",
@@ -55,7 +56,7 @@ def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) 
         "available": meas.available, "detected": meas.detected,
         "kl": trace.kl, "compensated": trace.compensated,
         "cov_trace_m2": np.trace(trace.est_cov, axis1=1, axis2=2),
-        "error_cm": per_step["error_cm"], "ospa_cm": per_step["ospa_cm"],
+        **per_step,
     })
     return pd.DataFrame(cols)
 

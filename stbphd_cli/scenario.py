@@ -28,7 +28,8 @@ def trial_rngs(seed: int, trial: int) -> dict[str, np.random.Generator]:
 @dataclass(frozen=True)
 class Truth:
     """t (N+1,); cog, vel (N+1, 3); force, torque (N, 3): the claw wrench applied over step
-    k -> k+1 (force on the cut, torque about the grasp centre); grip (N+1, 3) grasp centre."""
+    k -> k+1 (force on the cut, torque about the grasp centre); grip, grip_vel (N+1, 3) the
+    grasp centre's position and velocity."""
 
     meat: MeatCut
     t: np.ndarray
@@ -37,6 +38,7 @@ class Truth:
     force: np.ndarray
     torque: np.ndarray
     grip: np.ndarray
+    grip_vel: np.ndarray
 
 
 def simulate(cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> Truth:
@@ -57,7 +59,7 @@ def integrate(backend, plan: GripperPlan, meat: MeatCut) -> Truth:
     for k in range(n):
         s = backend.step(s, plan)
         cog[k + 1], vel[k + 1], force[k], torque[k] = s.r, s.v, s.force, s.torque
-    return Truth(meat, plan.t, cog, vel, force, torque, plan.p)
+    return Truth(meat, plan.t, cog, vel, force, torque, plan.p, plan.v)
 
 
 @dataclass(frozen=True)
@@ -88,39 +90,73 @@ def obs_covariance(sensor: DictConfig) -> np.ndarray:
     return np.diag(np.asarray(sensor.obs_var_cm2, dtype=float) * 1e-4)
 
 
-def sense(truth: Truth, cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> Measurements:
-    """F/T force = true force + bias + N(0, force_std^2 I); CoG observation z = r_c + N(0, R)
-    with probability p_detect (a fraction outlier_rate of them with an extra
-    N(0, outlier_std^2 I) gross error), plus Poisson(clutter_rate) false points uniform in the
-    workspace; then the dropout mask removes whole steps."""
+@dataclass(frozen=True)
+class SensorNoise:
+    """Everything random about the sensors of one trial, drawn up front so that the
+    open-loop pipeline and the closed loop (controller.py) see the same numbers:
+    force (N, 3) bias + white noise; torque (N, 3); obs (N, 3) observation error (with
+    outliers); detected (N,); clutter (N, C, 3) NaN-padded false points; available (N,)."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    obs: np.ndarray
+    detected: np.ndarray
+    clutter: np.ndarray
+    available: np.ndarray
+
+    def step(self, k: int) -> "SensorNoise":
+        return SensorNoise(*(a[k : k + 1] for a in (self.force, self.torque, self.obs, self.detected,
+                                                     self.clutter, self.available)))
+
+
+def draw_noise(cfg: DictConfig, n: int, rngs: dict[str, np.random.Generator]) -> SensorNoise:
+    """F/T force noise = bias + N(0, force_std^2 I); CoG observation error N(0, R), a fraction
+    outlier_rate of it with an extra N(0, outlier_std^2 I) gross error (e.g. the gripper
+    occluding the cut); detection with p_detect; Poisson(clutter_rate) false points uniform
+    in the workspace; the dropout mask."""
     sc, rng = cfg.sensor, rngs["sensor"]
-    n = truth.force.shape[0]
     bias = rng.normal(0.0, float(sc.force_bias_std), size=3)
-    force = truth.force + bias + rng.normal(0.0, float(sc.force_std), size=(n, 3))
-    torque = truth.torque + rng.normal(0.0, float(sc.torque_std), size=(n, 3))
+    force = bias + rng.normal(0.0, float(sc.force_std), size=(n, 3))
+    torque = rng.normal(0.0, float(sc.torque_std), size=(n, 3))
     L = np.linalg.cholesky(obs_covariance(sc))
     detected = rng.random(n) < float(sc.p_detect)
-    z_true = truth.cog[1:] + rng.normal(size=(n, 3)) @ L.T
-    # Gross errors of the CoG observation (e.g. the gripper occluding the cut): heavy tails.
+    obs = rng.normal(size=(n, 3)) @ L.T
     outlier = rng.random(n) < float(sc.outlier_rate)
-    z_true += outlier[:, None] * rng.normal(0.0, float(sc.outlier_std_cm) / 100.0, size=(n, 3))
+    obs += outlier[:, None] * rng.normal(0.0, float(sc.outlier_std_cm) / 100.0, size=(n, 3))
     n_clutter = rng.poisson(float(sc.clutter_rate), size=n)
     ws = np.asarray(sc.workspace_cm, dtype=float).reshape(3, 2) / 100.0
-    n_raw = detected.astype(int) + n_clutter
-    obs = np.full((n, max(1, int(n_raw.max()) if n else 1), 3), np.nan)
+    clutter = np.full((n, max(1, int(n_clutter.max()) if n else 1), 3), np.nan)
     # Clutter is drawn for every step before the loss mask, so the loss rate never changes
     # which random numbers the surviving observations get.
-    for k in np.flatnonzero(n_raw):
-        pts = rng.uniform(ws[:, 0], ws[:, 1], size=(n_clutter[k], 3))
-        if detected[k]:
-            pts = np.vstack([z_true[k], pts])
-        obs[k, : len(pts)] = pts
+    for k in np.flatnonzero(detected.astype(int) + n_clutter):
+        clutter[k, : n_clutter[k]] = rng.uniform(ws[:, 0], ws[:, 1], size=(n_clutter[k], 3))
     available = DROPOUT.get(cfg.dropout.name)(cfg.dropout, n, rngs["dropout"])
-    n_obs = np.where(available, n_raw, 0)
-    obs[~available] = np.nan
-    force[~available] = np.nan
-    torque[~available] = np.nan
-    return Measurements(force, torque, obs, n_obs.astype(int), available, detected)
+    return SensorNoise(force, torque, obs, detected, clutter, available)
+
+
+def measure(cog_next: np.ndarray, force: np.ndarray, torque: np.ndarray, noise: SensorNoise) -> Measurements:
+    """The sensor streams of steps whose true CoG at the step's end is cog_next (N, 3) and
+    true claw wrench force, torque (N, 3); a lost step loses all of them."""
+    n = cog_next.shape[0]
+    n_clutter = np.isfinite(noise.clutter[:, :, 0]).sum(axis=1)
+    n_raw = noise.detected.astype(int) + n_clutter
+    obs = np.full((n, max(1, int(n_raw.max()) if n else 1), 3), np.nan)
+    for k in np.flatnonzero(n_raw):
+        pts = noise.clutter[k, : n_clutter[k]]
+        if noise.detected[k]:
+            pts = np.vstack([cog_next[k] + noise.obs[k], pts])
+        obs[k, : len(pts)] = pts
+    avail = noise.available
+    obs[~avail] = np.nan
+    F = np.where(avail[:, None], force + noise.force, np.nan)
+    T = np.where(avail[:, None], torque + noise.torque, np.nan)
+    return Measurements(F, T, obs, np.where(avail, n_raw, 0).astype(int), avail, noise.detected)
+
+
+def sense(truth: Truth, cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> Measurements:
+    """The open-loop sensor streams of a simulated trajectory (draw_noise, then measure)."""
+    noise = draw_noise(cfg, truth.force.shape[0], rngs)
+    return measure(truth.cog[1:], truth.force, truth.torque, noise)
 
 
 def control_input(force: np.ndarray, mass: float) -> np.ndarray:

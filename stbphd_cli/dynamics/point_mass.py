@@ -49,6 +49,14 @@ class PointMassState:
     torque: np.ndarray
 
 
+def tilt_matrix(tilt: np.ndarray) -> np.ndarray:
+    """R = R_x(tilt[0]) R_y(tilt[1])."""
+    cx, sx, cy, sy = np.cos(tilt[0]), np.sin(tilt[0]), np.cos(tilt[1]), np.sin(tilt[1])
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    return Rx @ Ry
+
+
 @DYNAMICS.register("point_mass")
 @dataclass(frozen=True)
 class PointMass:
@@ -95,14 +103,18 @@ class PointMass:
         s = np.sin(2 * np.pi * self.freq * t + self.phase) - np.sin(self.phase)
         return s @ self.amp
 
-    def grasp_force(self, s: PointMassState, plan: GripperPlan) -> np.ndarray:
+    def grasp_force(self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None) -> np.ndarray:
         M, k = self.meat.mass, s.k
-        return (M * (plan.a[k] - GRAVITY) + self.k * (plan.p[k] + self.hold - s.r)
+        hold = self.hold if tilt is None else tilt_matrix(tilt) @ self.hold
+        return (M * (plan.a[k] - GRAVITY) + self.k * (plan.p[k] + hold - s.r)
                 + self.c * (plan.v[k] - s.v) + self.disturbance(s.t))
 
-    def step(self, s: PointMassState, plan: GripperPlan) -> PointMassState:
+    def step(self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None = None) -> PointMassState:
+        """Advance one step with the gripper at plan step s.k, tilted by `tilt` (2,) rad about
+        x and y (the posture correction; None = upright): the claws hold the CoG at
+        p + R(tilt) h."""
         M, tau = self.meat.mass, self.tau
-        F = self.grasp_force(s, plan)
+        F = self.grasp_force(s, plan, tilt)
         a = F / M + GRAVITY
         r = s.r + tau * s.v + 0.5 * tau**2 * a
         v = s.v + tau * a

@@ -96,8 +96,13 @@ def run_filter(filt: Filter, model: LinearModel, meas: Measurements, m0: np.ndar
         u = u_all[k] if meas.available[k] else None
         state, out = filt.step(state, u, meas.observations(k))
         outs.append(out)
-    seconds = clock() - t0
-    kmax = max(1, max(o.est.shape[0] for o in outs))
+    return collect(outs, clock() - t0)
+
+
+def collect(outs: list[StepOutput], seconds: float) -> Trace:
+    """Stack per-step outputs into a Trace."""
+    n = len(outs)
+    kmax = max(1, max((o.est.shape[0] for o in outs), default=1))
     est = np.full((n, kmax, 3), np.nan)
     for k, o in enumerate(outs):
         est[k, : o.est.shape[0]] = o.est

@@ -1,0 +1,2 @@
+# Open loop: the gripper follows its plan, no posture correction.
+name: none

@@ -1,0 +1,65 @@
+"""Grasp outcome: the gravitational moment imbalance, slip, and the task-completion time
+(paper Tables 4 and 7, "TC Time"). Pure functions over the true trajectory; definitions and
+thresholds in docs/metrics.md.
+
+- Moment imbalance about the grasp centre p: tau_g = |(r_c - p) x M g| = M |g| |d_lat|, with
+  d_lat the horizontal part of r_c - p.
+- Slip (the paper neglects friction in the CoG model; here it only decides failure): the
+  claws hold at most T_f = mu N sum_i rho_i, rho_i the horizontal distance of claw i from
+  the grasp centre, N the claw normal force, mu the friction coefficient (0.05-0.1 in the
+  paper). The grasp fails at the first step with tau_g > T_f.
+- TC Time: the first time t (from the first claw contact, t = 0) from which, for a dwell
+  window, tau_g < M |g| * moment_threshold_cm and the CoG speed relative to the gripper is
+  below speed_threshold_cm_s; undefined (NaN) for a failed or never-settled grasp.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from omegaconf import DictConfig
+
+G = 9.81
+
+
+def moment_imbalance(cog: np.ndarray, grip: np.ndarray, mass: float) -> np.ndarray:
+    """tau_g (N m) per step: cog, grip (N, 3)."""
+    return mass * G * np.linalg.norm((cog - grip)[:, :2], axis=1)
+
+
+def friction_capacity(mu: float, normal_force: float, claws: np.ndarray, centre: np.ndarray) -> float:
+    """T_f = mu N sum_i rho_i (N m) for claw points (n, 3) around the grasp centre (3,)."""
+    return float(mu * normal_force * np.linalg.norm((claws - centre)[:, :2], axis=1).sum())
+
+
+def first_true(mask: np.ndarray) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def tc_time(t: np.ndarray, moment: np.ndarray, rel_speed: np.ndarray, slip_k: int | None,
+            moment_thr: float, speed_thr: float, dwell: int) -> float:
+    """First t_k with moment < moment_thr and rel_speed < speed_thr over k .. k + dwell - 1,
+    before any slip; NaN if none."""
+    ok = (moment < moment_thr) & (rel_speed < speed_thr)
+    if slip_k is not None:
+        ok[slip_k:] = False
+    run = np.convolve(ok.astype(int), np.ones(dwell, dtype=int), mode="valid") == dwell
+    k = first_true(run)
+    return float(t[k]) if k is not None else float("nan")
+
+
+def outcome(t: np.ndarray, cog: np.ndarray, vel: np.ndarray, grip: np.ndarray, grip_vel: np.ndarray,
+            mass: float, claws: np.ndarray, tau: float, g: DictConfig) -> tuple[dict, dict]:
+    """Per-trial grasp metrics and per-step series (moment_nm, slipped) for t (N+1,)."""
+    moment = moment_imbalance(cog, grip, mass)
+    cap = friction_capacity(float(g.friction_mu), float(g.claw_normal_force_n), claws, claws.mean(axis=0))
+    slip_k = first_true(moment > cap)
+    rel_speed = np.linalg.norm(vel - grip_vel, axis=1)
+    tc = tc_time(t, moment, rel_speed, slip_k, mass * G * float(g.moment_threshold_cm) / 100,
+                 float(g.speed_threshold_cm_s) / 100, max(1, int(round(float(g.dwell_s) / tau))))
+    slipped = np.zeros(t.size, dtype=bool)
+    if slip_k is not None:
+        slipped[slip_k:] = True
+    return ({"tc_time_s": tc, "success": bool(np.isfinite(tc)), "slipped": slip_k is not None,
+             "peak_moment_nm": float(moment.max()), "friction_capacity_nm": cap},
+            {"moment_nm": moment, "slipped": slipped})
