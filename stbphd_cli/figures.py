@@ -30,6 +30,11 @@ def save(fig, path: Path) -> Path:
     return path
 
 
+def open_loop(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs without posture correction (every method on the same trajectories)."""
+    return runs[runs["controller"] == "none"] if "controller" in runs else runs
+
+
 def steps_of(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([pd.read_parquet(Path(d) / "trials.parquet").assign(run_dir=d)
                       for d in runs["run_dir"].unique()], ignore_index=True)
@@ -41,7 +46,7 @@ def trajectories(df: pd.DataFrame, out: Path) -> Path | None:
         return None
     fig = plt.figure(figsize=(12, 10))
     for i, (label, name) in enumerate(TABLE4_ROWS):
-        runs = t4[(t4["filter"] == name) & (t4["controller"] == "none")] if "controller" in t4 else t4[t4["filter"] == name]
+        runs = open_loop(t4[t4["filter"] == name])
         if runs.empty:
             continue
         s = steps_of(runs.head(1))
@@ -65,7 +70,7 @@ def error_vs_time(df: pd.DataFrame, out: Path) -> Path | None:
         return None
     fig, ax = plt.subplots(figsize=(9, 5))
     for label, name in TABLE4_ROWS:
-        runs = t4[(t4["filter"] == name) & (t4["controller"] == "none")] if "controller" in t4 else t4[t4["filter"] == name]
+        runs = open_loop(t4[t4["filter"] == name])
         if runs.empty:
             continue
         s = steps_of(runs)
@@ -108,9 +113,7 @@ def mass_loss_grid(df: pd.DataFrame, out: Path) -> Path | None:
     for i, m in enumerate(masses):
         for j, lo in enumerate(losses):
             ax = axes[i][j]
-            runs = t7[np.isclose(t7["mass"], m) & np.isclose(t7["loss"], lo)]
-            if "controller" in runs:
-                runs = runs[runs["controller"] == "none"]
+            runs = open_loop(t7[np.isclose(t7["mass"], m) & np.isclose(t7["loss"], lo)])
             if runs.empty:
                 ax.set_axis_off()
                 continue
