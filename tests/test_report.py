@@ -109,7 +109,9 @@ def test_reproduce_end_to_end(tmp_path):
         assert len(md) > 0
     t4 = pd.read_csv(out / "table4.csv").set_index("row")
     assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct_mean"])
-    assert len(list(out.glob("*.png"))) == 4
+    assert len(list(out.glob("*.png"))) == 5
+    # TC Time and success come from the posture-corrected runs.
+    assert t4.loc["STB-PHD", "success_n"] == 2
     # Every cell has a value or a reason.
     for t in ("table3", "table4", "table5", "table7"):
         text = (out / f"{t}.md").read_text()
