@@ -15,7 +15,8 @@ GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2 (Table 1: g = 9.81 N/kg)
 class MeatCut:
     """mass M (kg), volume V (m^3), box side lengths `dims` (3,), the CoG at grasp `cog0`
     (3,), its offset from the box's geometric centre caused by delta_rho `density_offset`
-    (3,), and the claw contact points `claws` (n, 3), all in the world frame."""
+    (3,), the claw contact points `claws` (n, 3), all in the world frame; the density field
+    (any backend evaluates it on its own discretisation) and the material E (Pa), nu."""
 
     mass: float
     volume: float
@@ -23,6 +24,9 @@ class MeatCut:
     cog0: np.ndarray
     density_offset: np.ndarray
     claws: np.ndarray
+    density: DensityField
+    E: float
+    nu: float
 
     @property
     def centre0(self) -> np.ndarray:
@@ -50,20 +54,36 @@ def box_dims(volume: float, aspect) -> np.ndarray:
     return a * (volume / np.prod(a)) ** (1.0 / 3.0)
 
 
-def density_field(points: np.ndarray, dims: np.ndarray, amplitude: float, modes: int,
-                  rng: np.random.Generator) -> np.ndarray:
-    """Smooth zero-sum relative perturbation delta_rho / rho0 at `points` (N, 3), box-local.
+@dataclass(frozen=True)
+class DensityField:
+    """A smooth random relative density perturbation delta_rho / rho0: a sum of plane waves
+    cos(k_j . x + phi_j), k (modes, 3) with |k| up to 2 pi / side, x box-local."""
 
-    A sum of `modes` random plane waves cos(k . x + phi) with |k| up to 2 pi / side, then the
-    (equal-volume) mean is subtracted, which enforces  integral delta_rho dV = 0  (paper
-    Section 3.1: mass is preserved), and scaled to standard deviation `amplitude`.
-    """
+    k: np.ndarray
+    phi: np.ndarray
+    amplitude: float
+
+    def relative(self, points: np.ndarray) -> np.ndarray:
+        """delta_rho / rho0 at the lumped-mass points (N, 3) of a discretisation: the mean
+        over the (equal-volume) points is subtracted, which enforces  integral delta_rho dV
+        = 0  on that discretisation (paper Section 3.1: mass is preserved), and the result
+        is scaled to standard deviation `amplitude`."""
+        f = np.cos(points @ self.k.T + self.phi).sum(axis=1)
+        f -= f.mean()
+        std = f.std()
+        return f * (self.amplitude / std) if std > 0 else f
+
+
+def draw_density(dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator) -> DensityField:
     k = rng.uniform(-1.0, 1.0, size=(modes, 3)) * (2.0 * np.pi / dims)
     phi = rng.uniform(0.0, 2.0 * np.pi, size=modes)
-    f = np.cos(points @ k.T + phi).sum(axis=1)
-    f -= f.mean()
-    std = f.std()
-    return f * (amplitude / std) if std > 0 else f
+    return DensityField(k, phi, float(amplitude))
+
+
+def density_field(points: np.ndarray, dims: np.ndarray, amplitude: float, modes: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """A fresh field evaluated at `points` (N, 3): draw_density(...).relative(points)."""
+    return draw_density(dims, amplitude, modes, rng).relative(points)
 
 
 def cell_centres(dims: np.ndarray, n: int) -> np.ndarray:
@@ -92,7 +112,8 @@ def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> Me
     mass, volume = mass_and_volume(spec)
     dims = box_dims(volume, spec.aspect)
     pts = cell_centres(dims, grid)
-    rel = density_field(pts, dims, float(spec.density_amplitude), int(spec.density_modes), rng)
+    field = draw_density(dims, float(spec.density_amplitude), int(spec.density_modes), rng)
+    rel = field.relative(pts)
     m_i = (1.0 + rel) * (mass / pts.shape[0])
     offset = m_i @ pts / m_i.sum()
     n = int(spec.claws)
@@ -106,4 +127,4 @@ def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> Me
     cog0 = np.asarray(spec.initial_cog_cm, dtype=float) / 100.0
     centre = cog0 - offset
     claws = claw_points(dims, angles, float(spec.claw_height_frac)) + centre
-    return MeatCut(mass, volume, dims, cog0, offset, claws)
+    return MeatCut(mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu))

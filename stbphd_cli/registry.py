@@ -46,6 +46,6 @@ CONTROLLERS: Registry = Registry("controller")
 def load_plugins() -> None:
     """Import the modules that register themselves (kept explicit: no entry-point magic)."""
     from stbphd_cli import controller, dropout  # noqa: F401
-    from stbphd_cli.dynamics import point_mass  # noqa: F401
+    from stbphd_cli.dynamics import fem, point_mass  # noqa: F401
     from stbphd_cli.filters import (gm_phd, kalman, lmb, phd_ha, smc_phd, starting_point,  # noqa: F401
                                     stb_phd, tpmbm)

@@ -1,0 +1,229 @@
+"""Linear-elastic FEM body of the meat cut (paper Section 3.1: Hooke's law with E, nu), full
+implicit solve. First step of issue 3: the reduced-order model, the lattice backend, the
+irregular cut and the paper-size 31^3 body are still to come (see docs/method.md §9).
+
+- Mesh: a box of `nodes`^3 nodes (hexahedra, scikit-fem ElementHex1, 2x2x2 Gauss points,
+  exact on a box). K from scikit-fem's linear_elasticity with the Lame parameters of (E, nu).
+- Mass: lumped, m_i = sum over the 8 elements around node i of (rho0 + delta_rho_e) V_e / 8,
+  delta_rho the seeded zero-sum perturbation of meat.py at element centres (mass preserved).
+- Damping: stiffness-proportional C = beta K (beta = 2 zeta / omega_1 from `damping_ratio` at
+  the claw-support frequency), an internal force: it cannot change the momentum.
+- Claws: each claw is a circular footprint of radius `claw_radius_cm` on the side face its
+  contact point lies on; every surface node inside is tied to a point moving rigidly with
+  the gripper (position p(t), tilt) by a spring of stiffness k_claw * (tributary area /
+  footprint area), so the coupling is set by the physical patch, not by how many nodes fall
+  in it. The claw wrench is what the springs apply to the body.
+- Time stepping: backward Euler on u (displacement), v,
+      (M / tau + C + tau (K + K_c)) v+ = M v / tau - (K + K_c) u + K_c a+ + f_g,  u+ = u + tau v+,
+  one sparse LU factorisation per body (splu; fine up to ~16^3 nodes). Because K and C
+  annihilate rigid translations, sum_i of the internal forces is zero and the CoG obeys
+  M (v_c+ - v_c) / tau = F_claws+ + M g exactly (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from stbphd_cli.dynamics.point_mass import PointMassState, tilt_matrix
+from stbphd_cli.gripper import GripperPlan
+from stbphd_cli.meat import GRAVITY, MeatCut
+from stbphd_cli.registry import DYNAMICS
+
+
+@dataclass
+class FemParams:
+    name: str = "fem"
+    nodes: int = 9  # nodes per box side (the paper's body: 31)
+    claw_radius_cm: float = 3.0
+    claw_stiffness_n_m: float = 2.0e4  # per claw, spread over its footprint
+    damping_ratio: float = 0.7  # of the claw-support mode, via C = beta K
+    gravity: bool = True
+
+
+@dataclass(frozen=True)
+class FemBody:
+    X: np.ndarray  # (N, 3) node positions at grasp (world)
+    mass: np.ndarray  # (N,) lumped masses
+    dofs: np.ndarray  # (3, N) dof index of component d at node i
+    K: sp.csr_matrix
+    C: sp.csr_matrix
+    Kc: sp.csr_matrix  # claw springs, diagonal
+    claw_nodes: list  # per claw: node indices
+    lu: object  # factorised system matrix
+    m_dof: np.ndarray  # (3N,) the lumped mass of each dof
+    KKc: sp.csr_matrix  # K + K_c
+
+
+@dataclass(frozen=True)
+class FemState:
+    """Nodal displacement u and velocity w (3N,), plus the PointMassState view (CoG r, its
+    velocity v, claw wrench) the scenario reads."""
+
+    u: np.ndarray
+    w: np.ndarray
+    view: PointMassState
+
+    @property
+    def v(self):
+        return self.view.v
+
+    @property
+    def k(self) -> int:
+        return self.view.k
+
+    @property
+    def r(self):
+        return self.view.r
+
+    @property
+    def force(self):
+        return self.view.force
+
+    @property
+    def torque(self):
+        return self.view.torque
+
+    @property
+    def t(self):
+        return self.view.t
+
+
+def box_mesh(dims: np.ndarray, centre: np.ndarray, n: int):
+    from skfem import MeshHex
+
+    axes = [np.linspace(c - d / 2, c + d / 2, n) for c, d in zip(centre, dims)]
+    return MeshHex.init_tensor(*axes)
+
+
+def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray, dims: np.ndarray,
+              radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Surface nodes of the side face nearest to `contact` within `radius`, and their
+    tributary areas (a quarter of each boundary facet's area per corner node)."""
+    local = contact - centre
+    axis = int(np.argmax(np.abs(local[:2]) / (dims[:2] / 2)))
+    side = np.sign(local[axis])
+    plane = centre[axis] + side * dims[axis] / 2
+    facets = mesh.boundary_facets()
+    fn = mesh.facets[:, facets]  # (4, F)
+    on = np.all(np.abs(X[fn, axis] - plane) < 1e-9, axis=0)
+    area = np.zeros(X.shape[0])
+    for f in fn[:, on].T:
+        p = X[f]
+        a = np.linalg.norm(np.cross(p[1] - p[0], p[3] - p[0]))  # a rectangular facet
+        area[f] += a / 4
+    cand = np.flatnonzero(area > 0)
+    d = np.linalg.norm(X[cand] - contact, axis=1)
+    inside = cand[d <= radius]
+    if inside.size == 0:  # a footprint smaller than the mesh spacing: the nearest node
+        inside = cand[[int(np.argmin(d))]]
+    return inside, area[inside]
+
+
+@DYNAMICS.register("fem")
+@dataclass(frozen=True)
+class Fem:
+    Params: ClassVar[type] = FemParams
+    CHECKS: ClassVar[list] = [
+        ("nodes", lambda v: 3 <= v <= 21, "in [3, 21] (larger needs the reduced model, not yet built)"),
+        ("claw_radius_cm", lambda v: v > 0, "> 0"),
+        ("claw_stiffness_n_m", lambda v: v > 0, "> 0"),
+        ("damping_ratio", lambda v: v >= 0, ">= 0"),
+    ]
+
+    meat: MeatCut
+    tau: float
+    body: FemBody
+    hold_nodes: np.ndarray  # (N, 3) anchor offsets of every node from the grasp centre at grasp
+    gravity: bool
+
+    @classmethod
+    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
+              rng: np.random.Generator) -> "Fem":
+        from skfem import Basis, ElementHex1, ElementVector, asm
+        from skfem.models.elasticity import lame_parameters, linear_elasticity
+
+        mesh = box_mesh(meat.dims, meat.centre0, int(params.nodes))
+        X = mesh.p.T.copy()
+        basis = Basis(mesh, ElementVector(ElementHex1()), intorder=2)
+        K = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), basis).tocsr()
+        # Lumped masses from element densities (zero-sum perturbation: total mass exact).
+        cells = mesh.t.T  # (Ne, 8)
+        centres = X[cells].mean(axis=1) - meat.centre0
+        rel = meat.density.relative(centres)
+        m_e = meat.mass / cells.shape[0] * (1.0 + rel)
+        mass = np.zeros(X.shape[0])
+        np.add.at(mass, cells.ravel(), np.repeat(m_e / 8, 8))
+        dofs = basis.nodal_dofs
+        n_dof = K.shape[0]
+        kc = np.zeros(n_dof)
+        claw_nodes = []
+        for c in meat.claws:
+            nodes, area = footprint(mesh, X, c, meat.centre0, meat.dims, float(params.claw_radius_cm) / 100)
+            w = float(params.claw_stiffness_n_m) * area / area.sum()
+            for d in range(3):
+                kc[dofs[d, nodes]] += w
+            claw_nodes.append(nodes)
+        Kc = sp.diags(kc).tocsr()
+        Mv = np.zeros(n_dof)
+        for d in range(3):
+            Mv[dofs[d]] = mass
+        # Stiffness-proportional damping at the claw-support frequency omega = sqrt(k_total / M).
+        omega = np.sqrt(len(meat.claws) * float(params.claw_stiffness_n_m) / meat.mass)
+        beta = 2 * float(params.damping_ratio) / omega
+        C = (beta * K).tocsr()
+        A = (sp.diags(Mv / tau) + C + tau * (K + Kc)).tocsc()
+        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, splu(A), Mv, (K + Kc).tocsr())
+        return cls(meat, tau, body, X - plan.p[0], bool(params.gravity))
+
+    def gravity_load(self) -> np.ndarray:
+        b = self.body
+        fg = np.zeros(b.X.shape[0] * 3)
+        if self.gravity:
+            for d in range(3):
+                fg[b.dofs[d]] = b.mass * GRAVITY[d]
+        return fg
+
+    def init(self, plan: GripperPlan) -> FemState:
+        """The grasp at rest relative to the gripper: the static sag (K + K_c) u0 = f_g
+        (anchors at their grasp positions), moving with the gripper's initial velocity."""
+        b = self.body
+        u = splu((b.K + b.Kc).tocsc()).solve(self.gravity_load())
+        w = np.zeros_like(u)
+        for d in range(3):
+            w[b.dofs[d]] = plan.v[0][d]
+        return FemState(u, w, self.view(0, 0.0, u, w, np.zeros(3), np.zeros(3)))
+
+    def view(self, k, t, u, v, force, torque) -> PointMassState:
+        b = self.body
+        U = u[b.dofs].T
+        V = v[b.dofs].T
+        M = b.mass.sum()
+        r = b.mass @ (b.X + U) / M
+        return PointMassState(k, t, r, b.mass @ V / M, force, torque)
+
+    def anchors(self, plan: GripperPlan, k: int, tilt) -> np.ndarray:
+        """Displacement a (3N,) of the claw anchor points: rigid with the gripper."""
+        R = np.eye(3) if tilt is None else tilt_matrix(tilt)
+        target = plan.p[k] + self.hold_nodes @ R.T
+        a = np.zeros(self.body.X.shape[0] * 3)
+        disp = target - self.body.X
+        for d in range(3):
+            a[self.body.dofs[d]] = disp[:, d]
+        return a
+
+    def step(self, s: FemState, plan: GripperPlan, tilt: np.ndarray | None = None) -> FemState:
+        b, tau = self.body, self.tau
+        a = self.anchors(plan, s.k + 1, tilt)
+        rhs = b.m_dof * s.w / tau - b.KKc @ s.u + b.Kc @ a + self.gravity_load()
+        v = b.lu.solve(rhs)
+        u = s.u + tau * v
+        f_claw = b.Kc @ (a - u)  # what the claw springs apply to the body
+        F = np.array([f_claw[b.dofs[d]].sum() for d in range(3)])
+        pos = b.X + u[b.dofs].T
+        torque = np.cross(pos - plan.p[s.k], f_claw[b.dofs].T).sum(axis=0)
+        return FemState(u, v, self.view(s.k + 1, s.t + tau, u, v, F, torque))

@@ -1,0 +1,60 @@
+"""FEM body: the physics invariants (issue 3, first part)."""
+
+import numpy as np
+import pytest
+
+from stbphd_cli.dynamics.fem import Fem
+from stbphd_cli.gripper import build_plan
+from stbphd_cli.meat import GRAVITY, build_meat
+from stbphd_cli.scenario import integrate, trial_rngs
+from stbphd_cli.trial import run_trial
+
+
+def fem_truth(make_cfg, *ov):
+    cfg = make_cfg("dynamics=fem", *ov)
+    rngs = trial_rngs(0, 0)
+    meat = build_meat(cfg.meat, rngs["meat"])
+    plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, float(cfg.T), float(cfg.tau))
+    backend = Fem.build(cfg.dynamics, meat, plan, float(cfg.tau), rngs["dynamics"])
+    return backend, integrate(backend, plan, meat), plan
+
+
+def test_momentum_balance_every_step(make_cfg):
+    """M (v_c+ - v_c) / tau = F_claws + M g: internal (elastic, damping) forces cancel."""
+    backend, truth, _ = fem_truth(make_cfg)
+    M = truth.meat.mass
+    lhs = M * np.diff(truth.vel, axis=0) / 0.05
+    np.testing.assert_allclose(lhs, truth.force + M * GRAVITY, atol=1e-8 * M * 9.81)
+
+
+def test_mass_is_preserved_by_the_density_perturbation(make_cfg):
+    backend, truth, _ = fem_truth(make_cfg)
+    assert backend.body.mass.sum() == pytest.approx(truth.meat.mass, rel=1e-12)
+    assert backend.body.mass.std() > 0  # the perturbation is there
+
+
+def test_at_rest_the_claws_carry_the_weight(make_cfg):
+    """The static grasp: claw reaction = -M g (the body starts in equilibrium)."""
+    backend, truth, plan = fem_truth(make_cfg)
+    s = backend.init(plan)
+    b = backend.body
+    a = backend.anchors(plan, 0, None)
+    f = b.Kc @ (a - s.u)
+    F = np.array([f[b.dofs[d]].sum() for d in range(3)])
+    np.testing.assert_allclose(F, -truth.meat.mass * GRAVITY, atol=1e-9 * truth.meat.mass * 9.81)
+
+
+def test_without_gravity_the_body_follows_the_claws_rigidly(make_cfg):
+    backend, truth, plan = fem_truth(make_cfg, "dynamics.gravity=false")
+    s = backend.init(plan)
+    for k in range(100):
+        s = backend.step(s, plan)
+    U = s.u[backend.body.dofs].T
+    spread = np.abs(U - U.mean(axis=0)).max()
+    moved = np.linalg.norm(plan.p[100] - plan.p[0])
+    assert moved > 0.1 and spread < 1e-4 * moved
+
+
+def test_fem_trial_writes_the_same_outputs(make_cfg):
+    truth, meas, trace, summary, per_step = run_trial(make_cfg("dynamics=fem", "trials=1"), 0)
+    assert np.isfinite(summary["ospa_pct"]) and 15 < (truth.cog[-1, 2] - truth.cog[0, 2]) * 100 < 19
