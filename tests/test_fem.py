@@ -58,3 +58,50 @@ def test_without_gravity_the_body_follows_the_claws_rigidly(make_cfg):
 def test_fem_trial_writes_the_same_outputs(make_cfg):
     truth, meas, trace, summary, per_step = run_trial(make_cfg("dynamics=fem", "trials=1"), 0)
     assert np.isfinite(summary["ospa_pct"]) and 15 < (truth.cog[-1, 2] - truth.cog[0, 2]) * 100 < 19
+
+
+def uniaxial_modulus(cls, meat, n=5):
+    """Effective Young's modulus of a unit-strain stretch of the body along x: E = 2 W / (eps^2 V)
+    with the lateral faces free (energy minimised over the interior and lateral dofs)."""
+    import scipy.sparse.linalg as sla
+
+    from stbphd_cli.dynamics.fem import box_mesh
+
+    mesh = box_mesh(np.ones(3), np.zeros(3), n)
+    K, dofs = cls.stiffness(mesh, meat)
+    X = mesh.p.T
+    eps = 1e-3
+    xdof = dofs[0]
+    fixed = np.concatenate([xdof[np.isclose(X[:, 0], -0.5)], xdof[np.isclose(X[:, 0], 0.5)]])
+    # pin rigid motions: one node's y, z and a second node's z, y
+    corner = int(np.argmin(np.linalg.norm(X - [-0.5, -0.5, -0.5], axis=1)))
+    other = int(np.argmin(np.linalg.norm(X - [-0.5, 0.5, -0.5], axis=1)))
+    third = int(np.argmin(np.linalg.norm(X - [-0.5, -0.5, 0.5], axis=1)))
+    fixed = np.unique(np.concatenate([fixed, [dofs[1, corner], dofs[2, corner], dofs[2, other], dofs[1, third]]]))
+    u = np.zeros(K.shape[0])
+    u[xdof] = eps * X[:, 0]
+    free = np.setdiff1d(np.arange(K.shape[0]), fixed)
+    Kff = K[free][:, free].tocsc()
+    u[free] = sla.spsolve(Kff, -K[free][:, fixed] @ u[fixed])
+    W = 0.5 * u @ (K @ u)
+    return 2 * W / eps**2
+
+
+@pytest.mark.parametrize("name", ["fem", "lattice"])
+def test_uniaxial_stiffness_matches_E(make_cfg, name):
+    """A stretched cube: the FEM gives E (nu = 0.45 locks the coarse linear hexahedra
+    somewhat: within 10 %); the 18-neighbour lattice gives E with nu = 0.25 (within 10 %)."""
+    from stbphd_cli.dynamics.fem import Lattice
+
+    cfg = make_cfg("dynamics=" + name)
+    meat = build_meat(cfg.meat, trial_rngs(0, 0)["meat"])
+    cls = Fem if name == "fem" else Lattice
+    assert uniaxial_modulus(cls, meat) == pytest.approx(meat.E, rel=0.10)
+
+
+def test_lattice_trial_runs_end_to_end(make_cfg):
+    truth, meas, trace, summary, per_step = run_trial(make_cfg("dynamics=lattice"), 0)
+    assert np.isfinite(summary["ospa_pct"])
+    M = truth.meat.mass
+    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
+                               atol=1e-8 * M * 9.81)

@@ -141,16 +141,21 @@ class Fem:
     hold_nodes: np.ndarray  # (N, 3) anchor offsets of every node from the grasp centre at grasp
     gravity: bool
 
-    @classmethod
-    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
-              rng: np.random.Generator) -> "Fem":
+    @staticmethod
+    def stiffness(mesh, meat: MeatCut) -> tuple[sp.csr_matrix, np.ndarray]:
+        """K (3N, 3N) from Hooke's law (scikit-fem) and the dof numbering (3, N)."""
         from skfem import Basis, ElementHex1, ElementVector, asm
         from skfem.models.elasticity import lame_parameters, linear_elasticity
 
+        basis = Basis(mesh, ElementVector(ElementHex1()), intorder=2)
+        return asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), basis).tocsr(), basis.nodal_dofs
+
+    @classmethod
+    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
+              rng: np.random.Generator) -> "Fem":
         mesh = box_mesh(meat.dims, meat.centre0, int(params.nodes))
         X = mesh.p.T.copy()
-        basis = Basis(mesh, ElementVector(ElementHex1()), intorder=2)
-        K = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), basis).tocsr()
+        K, dofs = cls.stiffness(mesh, meat)
         # Lumped masses from element densities (zero-sum perturbation: total mass exact).
         cells = mesh.t.T  # (Ne, 8)
         centres = X[cells].mean(axis=1) - meat.centre0
@@ -158,7 +163,6 @@ class Fem:
         m_e = meat.mass / cells.shape[0] * (1.0 + rel)
         mass = np.zeros(X.shape[0])
         np.add.at(mass, cells.ravel(), np.repeat(m_e / 8, 8))
-        dofs = basis.nodal_dofs
         n_dof = K.shape[0]
         kc = np.zeros(n_dof)
         claw_nodes = []
@@ -227,3 +231,51 @@ class Fem:
         pos = b.X + u[b.dofs].T
         torque = np.cross(pos - plan.p[s.k], f_claw[b.dofs].T).sum(axis=0)
         return FemState(u, v, self.view(s.k + 1, s.t + tau, u, v, F, torque))
+
+
+@dataclass
+class LatticeParams(FemParams):
+    name: str = "lattice"
+
+
+@DYNAMICS.register("lattice")
+@dataclass(frozen=True)
+class Lattice(Fem):
+    """The paper's lumped-mass model (Section 3.1): f_i^int = sum_{j in N(i)} k_ij (b_j - b_i),
+    here as linear central springs along each bond, f_i = k (e e^T)(u_j - u_i), between the
+    nodes of the same box grid: the 6 nearest and 12 face-diagonal neighbours (18 in all).
+    With equal spring constants this lattice is isotropic with Lame constants
+    lambda = mu = k / h (h the spacing), i.e. nu = 0.25 whatever meat.nu says (the Cauchy
+    relation of central-force lattices), and E = 5 k / (2 h), so k = 2 E h / 5. A
+    6-neighbour lattice would have no shear stiffness. Mass, damping, claws and time
+    stepping are those of the FEM backend."""
+
+    Params: ClassVar[type] = LatticeParams
+
+    @staticmethod
+    def stiffness(mesh, meat: MeatCut) -> tuple[sp.csr_matrix, np.ndarray]:
+        """Assembled cell by cell so that surface bonds get their share: each of a cell's 12
+        edges carries k / 4 (an interior edge is shared by 4 cells) and each of its 12 face
+        diagonals k / 2 (shared by 2); body diagonals carry nothing."""
+        X = mesh.p.T
+        n = X.shape[0]
+        cells = mesh.t.T  # (Ne, 8)
+        h = float(np.min(np.linalg.norm(X[cells[0, 1:]] - X[cells[0, 0]], axis=1)))
+        k = 2.0 * meat.E * h / 5.0
+        pairs = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)])
+        i, j = cells[:, pairs[:, 0]].ravel(), cells[:, pairs[:, 1]].ravel()
+        d = X[j] - X[i]
+        length2 = np.einsum("bi,bi->b", d, d) / h**2
+        share = np.where(np.isclose(length2, 1.0), 0.25, np.where(np.isclose(length2, 2.0), 0.5, 0.0))
+        keep = share > 0
+        i, j, d, share = i[keep], j[keep], d[keep], share[keep]
+        blk = (k * share / np.einsum("bi,bi->b", d, d))[:, None, None] * d[:, :, None] * d[:, None, :]
+        rows, cols, vals = [], [], []
+        r3, c3 = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+        for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
+            rows.append((3 * a[:, None, None] + r3).ravel())
+            cols.append((3 * b[:, None, None] + c3).ravel())
+            vals.append((sign * blk).ravel())
+        K = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+        dofs = 3 * np.arange(n)[None, :] + np.arange(3)[:, None]
+        return K, dofs
