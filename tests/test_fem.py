@@ -105,3 +105,51 @@ def test_lattice_trial_runs_end_to_end(make_cfg):
     M = truth.meat.mass
     np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
                                atol=1e-8 * M * 9.81)
+
+
+def hanging_column_sag(n_side: int, n_len: int, meat, L=0.3, a=0.05):
+    """Tip sag of a column of length L, its top face clamped, under its own weight."""
+    import scipy.sparse.linalg as sla
+    from skfem import MeshHex
+
+    mesh = MeshHex.init_tensor(np.linspace(0, a, n_side), np.linspace(0, a, n_side), np.linspace(-L, 0, n_len))
+    K, dofs = Fem.stiffness(mesh, meat)
+    X = mesh.p.T
+    rho = 975.0
+    cells = mesh.t.T
+    vol = a * a * L / cells.shape[0]
+    m = np.zeros(X.shape[0])
+    np.add.at(m, cells.ravel(), rho * vol / 8)
+    f = np.zeros(K.shape[0])
+    f[dofs[2]] = -9.81 * m
+    fixed = dofs[:, np.isclose(X[:, 2], 0.0)].ravel()
+    free = np.setdiff1d(np.arange(K.shape[0]), fixed)
+    u = np.zeros(K.shape[0])
+    u[free] = sla.spsolve(K[free][:, free].tocsc(), f[free])
+    bottom = np.isclose(X[:, 2], -L)
+    return -u[dofs[2, bottom]].mean(), rho * 9.81 * L**2 / (2 * meat.E)
+
+
+def test_hanging_column_sag_matches_rho_g_L2_over_2E_and_converges(make_cfg):
+    """delta = rho g L^2 / (2E) for a bar under its own weight (1-D theory; the clamped top
+    restrains the Poisson contraction there, so 3-D differs by a few per cent)."""
+    meat = build_meat(make_cfg().meat, trial_rngs(0, 0)["meat"])
+    errs = []
+    for n_len in (4, 7, 13):
+        sag, theory = hanging_column_sag(3, n_len, meat)
+        errs.append(abs(sag / theory - 1))
+    assert errs[-1] < 0.08
+    assert errs[0] > errs[1] > errs[2] or errs[-1] < 0.02  # converges under refinement
+
+
+def test_stiffness_is_cached_and_reused(make_cfg, tmp_path):
+    cfg = make_cfg("dynamics=fem", f"dynamics.cache_dir={tmp_path}")
+    meat = build_meat(cfg.meat, trial_rngs(0, 0)["meat"])
+    from stbphd_cli.dynamics.fem import box_mesh
+
+    mesh = box_mesh(meat.dims, meat.centre0, 5)
+    cfg.dynamics.nodes = 5
+    K1, _ = Fem.cached_stiffness(mesh, meat, cfg.dynamics)
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    K2, _ = Fem.cached_stiffness(mesh, meat, cfg.dynamics)
+    assert (K1 != K2).nnz == 0 and (K1 != Fem.stiffness(mesh, meat)[0]).nnz == 0

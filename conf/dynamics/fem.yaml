@@ -9,3 +9,4 @@ claw_radius_cm: 3.0
 claw_stiffness_n_m: 2.0e4
 damping_ratio: 0.7
 gravity: true
+cache_dir: outputs/cache   # assembled stiffness, reused across trials and sweep jobs

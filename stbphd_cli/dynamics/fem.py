@@ -23,7 +23,7 @@ irregular cut and the paper-size 31^3 body are still to come (see docs/method.md
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -43,6 +43,7 @@ class FemParams:
     claw_stiffness_n_m: float = 2.0e4  # per claw, spread over its footprint
     damping_ratio: float = 0.7  # of the claw-support mode, via C = beta K
     gravity: bool = True
+    cache_dir: Optional[str] = "outputs/cache"  # assembled stiffness, reused across trials; null: off
 
 
 @dataclass(frozen=True)
@@ -151,11 +152,32 @@ class Fem:
         return asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), basis).tocsr(), basis.nodal_dofs
 
     @classmethod
+    def cached_stiffness(cls, mesh, meat: MeatCut, params) -> tuple[sp.csr_matrix, np.ndarray]:
+        """K from the on-disk cache (cache.py: locked, checksummed) keyed by the backend, the
+        mesh (node count, box size: K does not depend on where the box is) and the material."""
+        if not params.cache_dir:
+            return cls.stiffness(mesh, meat)
+        from pathlib import Path
+
+        from stbphd_cli.cache import cached
+
+        key = {"what": "stiffness", "backend": params.name, "nodes": int(params.nodes),
+               "dims": [round(float(d), 12) for d in meat.dims], "E": meat.E, "nu": meat.nu}
+
+        def build():
+            K, dofs = cls.stiffness(mesh, meat)
+            return {"data": K.data, "indices": K.indices, "indptr": K.indptr,
+                    "shape": np.array(K.shape), "dofs": dofs}
+
+        a = cached(Path(params.cache_dir), key, build)
+        return sp.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=tuple(a["shape"])), a["dofs"]
+
+    @classmethod
     def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
               rng: np.random.Generator) -> "Fem":
         mesh = box_mesh(meat.dims, meat.centre0, int(params.nodes))
         X = mesh.p.T.copy()
-        K, dofs = cls.stiffness(mesh, meat)
+        K, dofs = cls.cached_stiffness(mesh, meat, params)
         # Lumped masses from element densities (zero-sum perturbation: total mass exact).
         cells = mesh.t.T  # (Ne, 8)
         centres = X[cells].mean(axis=1) - meat.centre0
