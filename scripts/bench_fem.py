@@ -1,0 +1,75 @@
+"""Benchmark the deformable backends: set-up (assembly, factorisation), cached set-up, time
+per 100-step trial and peak memory, per mesh size; and the fitted growth of the per-trial
+cost with element count. Each size runs in its own process (clean peak-memory figure).
+
+    .venv/bin/python scripts/bench_fem.py [--nodes 7 9 11 16] [--backend fem lattice]
+
+The 31^3 body of the paper needs the reduced-order model (not built yet): the full implicit
+solve with scipy's splu does not fit this machine's time budget there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+CHILD = r"""
+import json, resource, sys, tempfile, time
+import numpy as np
+from hydra import compose, initialize_config_dir
+from threadpoolctl import threadpool_limits
+from stbphd_cli.cli import config_dir
+from stbphd_cli.config import register_configs
+from stbphd_cli.gripper import build_plan
+from stbphd_cli.meat import build_meat
+from stbphd_cli.registry import DYNAMICS
+from stbphd_cli.scenario import integrate, trial_rngs
+
+backend, nodes, cache = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+register_configs()
+with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+    cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}", f"dynamics.cache_dir={cache}"])
+rngs = trial_rngs(0, 0)
+meat = build_meat(cfg.meat, rngs["meat"])
+plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
+cls = DYNAMICS.get(backend)
+with threadpool_limits(1):
+    t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); cold = time.perf_counter() - t0
+    t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); warm = time.perf_counter() - t0
+    t0 = time.perf_counter(); integrate(b, plan, meat); trial = time.perf_counter() - t0
+print(json.dumps({"nodes": nodes, "elements": (nodes - 1) ** 3, "dof": 3 * nodes**3, "setup_s": cold,
+                  "cached_setup_s": warm, "trial_s": trial,
+                  "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--nodes", type=int, nargs="+", default=[7, 9, 11, 16])
+    ap.add_argument("--backend", nargs="+", default=["fem", "lattice"])
+    args = ap.parse_args()
+    print("| backend | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial s | peak MiB |")
+    print("|---|---|---|---|---|---|---|---|")
+    for be in args.backend:
+        rows = []
+        for n in args.nodes:
+            with tempfile.TemporaryDirectory() as cache:
+                out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache], capture_output=True,
+                                     text=True, check=True).stdout
+            r = json.loads(out.strip().splitlines()[-1])
+            rows.append(r)
+            print(f"| {be} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | {r['cached_setup_s']:.2f} "
+                  f"| {r['trial_s']:.2f} | {r['peak_mib']:.0f} |")
+        e = np.log([r["elements"] for r in rows])
+        t = np.log([r["trial_s"] for r in rows])
+        slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
+        print(f"| {be} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |")
+
+
+if __name__ == "__main__":
+    main()
