@@ -153,3 +153,23 @@ def test_stiffness_is_cached_and_reused(make_cfg, tmp_path):
     assert len(list(tmp_path.glob("*.npz"))) == 1
     K2, _ = Fem.cached_stiffness(mesh, meat, cfg.dynamics)
     assert (K1 != K2).nnz == 0 and (K1 != Fem.stiffness(mesh, meat)[0]).nnz == 0
+
+
+def test_reduced_model_agrees_with_the_full_solve(make_cfg):
+    """Modes + static correction vs backward Euler on every dof, same body and plan: CoG
+    within 0.01 mm and claw force within 0.1 % of M g over the whole trial (measured: 1.9 um,
+    0.165 N of 287 N at 9^3 nodes; the difference is the full solve's first-order time
+    stepping, the reduced model integrates each mode exactly)."""
+    _, full, _ = fem_truth(make_cfg)
+    _, red, _ = fem_truth(make_cfg, "dynamics.mode=reduced", "dynamics.modes=10")
+    M = full.meat.mass
+    assert np.abs(red.cog - full.cog).max() < 1e-5
+    assert np.abs(red.force - full.force).max() < 1e-3 * M * 9.81
+    assert np.abs(red.torque - full.torque).max() < 1e-3 * M * 9.81 * 0.1
+
+
+def test_reduced_mode_refuses_a_tilting_gripper(make_cfg):
+    backend, truth, plan = fem_truth(make_cfg, "dynamics.mode=reduced")
+    s = backend.init(plan)
+    with pytest.raises(ValueError, match="mode=full"):
+        backend.step(s, plan, np.array([0.1, 0.0]))

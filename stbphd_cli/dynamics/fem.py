@@ -1,6 +1,7 @@
-"""Linear-elastic FEM body of the meat cut (paper Section 3.1: Hooke's law with E, nu), full
-implicit solve. First step of issue 3: the reduced-order model, the lattice backend, the
-irregular cut and the paper-size 31^3 body are still to come (see docs/method.md §9).
+"""Linear-elastic FEM body of the meat cut (paper Section 3.1: Hooke's law with E, nu), with
+a full implicit solve (`mode: full`, the reference) or the reduced-order model of
+reduced.py (`mode: reduced`, for sweeps). Still to come (docs/method.md §9): CHOLMOD, the
+irregular cut and the paper-size 31^3 body.
 
 - Mesh: a box of `nodes`^3 nodes (hexahedra, scikit-fem ElementHex1, 2x2x2 Gauss points,
   exact on a box). K from scikit-fem's linear_elasticity with the Lame parameters of (E, nu).
@@ -29,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from stbphd_cli.dynamics import reduced as rd
 from stbphd_cli.dynamics.point_mass import PointMassState, tilt_matrix
 from stbphd_cli.gripper import GripperPlan
 from stbphd_cli.meat import GRAVITY, MeatCut
@@ -44,6 +46,8 @@ class FemParams:
     damping_ratio: float = 0.7  # of the claw-support mode, via C = beta K
     gravity: bool = True
     cache_dir: Optional[str] = "outputs/cache"  # assembled stiffness, reused across trials; null: off
+    mode: str = "full"  # full: implicit solve of every dof; reduced: modes + static correction
+    modes: int = 20  # fixed-claw modes kept in the reduced model
 
 
 @dataclass(frozen=True)
@@ -62,8 +66,9 @@ class FemBody:
 
 @dataclass(frozen=True)
 class FemState:
-    """Nodal displacement u and velocity w (3N,), plus the PointMassState view (CoG r, its
-    velocity v, claw wrench) the scenario reads."""
+    """Nodal displacement u and velocity w (3N,) -- or, in reduced mode, u holds the
+    ReducedState and w is None -- plus the PointMassState view (CoG r, its velocity v, claw
+    wrench) the scenario reads."""
 
     u: np.ndarray
     w: np.ndarray
@@ -130,10 +135,12 @@ def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray, dims
 class Fem:
     Params: ClassVar[type] = FemParams
     CHECKS: ClassVar[list] = [
-        ("nodes", lambda v: 3 <= v <= 21, "in [3, 21] (larger needs the reduced model, not yet built)"),
+        ("nodes", lambda v: 3 <= v <= 31, "in [3, 31]"),
         ("claw_radius_cm", lambda v: v > 0, "> 0"),
         ("claw_stiffness_n_m", lambda v: v > 0, "> 0"),
         ("damping_ratio", lambda v: v >= 0, ">= 0"),
+        ("mode", lambda v: v in ("full", "reduced"), "full or reduced"),
+        ("modes", lambda v: v >= 1, ">= 1"),
     ]
 
     meat: MeatCut
@@ -141,6 +148,7 @@ class Fem:
     body: FemBody
     hold_nodes: np.ndarray  # (N, 3) anchor offsets of every node from the grasp centre at grasp
     gravity: bool
+    reduced: Optional[object] = None  # reduced.Reduced when mode == reduced
 
     @staticmethod
     def stiffness(mesh, meat: MeatCut) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -204,7 +212,14 @@ class Fem:
         C = (beta * K).tocsr()
         A = (sp.diags(Mv / tau) + C + tau * (K + Kc)).tocsc()
         body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, splu(A), Mv, (K + Kc).tocsr())
-        return cls(meat, tau, body, X - plan.p[0], bool(params.gravity))
+        red = None
+        if params.mode == "reduced":
+            from stbphd_cli.dynamics.reduced import reduce
+
+            if not params.gravity:
+                raise ValueError("dynamics.mode=reduced needs gravity (it is one of its load vectors)")
+            red = reduce(body, beta, int(params.modes), tau)
+        return cls(meat, tau, body, X - plan.p[0], bool(params.gravity), red)
 
     def gravity_load(self) -> np.ndarray:
         b = self.body
@@ -217,6 +232,8 @@ class Fem:
     def init(self, plan: GripperPlan) -> FemState:
         """The grasp at rest relative to the gripper: the static sag (K + K_c) u0 = f_g
         (anchors at their grasp positions), moving with the gripper's initial velocity."""
+        if self.reduced is not None:
+            return self.reduced_view(0, 0.0, plan, rd.static_state(self.reduced, rd.coefficients(np.zeros(3))))
         b = self.body
         u = splu((b.K + b.Kc).tocsc()).solve(self.gravity_load())
         w = np.zeros_like(u)
@@ -242,7 +259,17 @@ class Fem:
             a[self.body.dofs[d]] = disp[:, d]
         return a
 
+    def reduced_view(self, k: int, t: float, plan: GripperPlan, rs) -> FemState:
+        cog, vel_rel, force, torque = rd.outputs(self.reduced, rs, plan.p[k] - plan.p[0], plan.p[k])
+        return FemState(rs, None, PointMassState(k, t, cog, plan.v[k] + vel_rel, force, torque))
+
     def step(self, s: FemState, plan: GripperPlan, tilt: np.ndarray | None = None) -> FemState:
+        if self.reduced is not None:
+            if tilt is not None and np.any(tilt != 0):
+                raise ValueError("dynamics.mode=reduced models a translating gripper; with posture "
+                                 "correction use dynamics.mode=full")
+            rs = rd.advance(self.reduced, s.u, rd.coefficients(plan.a[s.k]))
+            return self.reduced_view(s.k + 1, s.t + self.tau, plan, rs)
         b, tau = self.body, self.tau
         a = self.anchors(plan, s.k + 1, tilt)
         rhs = b.m_dof * s.w / tau - b.KKc @ s.u + b.Kc @ a + self.gravity_load()
@@ -251,7 +278,7 @@ class Fem:
         f_claw = b.Kc @ (a - u)  # what the claw springs apply to the body
         F = np.array([f_claw[b.dofs[d]].sum() for d in range(3)])
         pos = b.X + u[b.dofs].T
-        torque = np.cross(pos - plan.p[s.k], f_claw[b.dofs].T).sum(axis=0)
+        torque = np.cross(pos - plan.p[s.k + 1], f_claw[b.dofs].T).sum(axis=0)  # at the step's end
         return FemState(u, v, self.view(s.k + 1, s.t + tau, u, v, F, torque))
 
 

@@ -1,0 +1,116 @@
+"""Reduced-order model of the FEM / lattice body for fast sweeps (DESIGN.md: rigid motion +
+static correction + fixed-claw modes, each mode integrated exactly).
+
+With u = u_r + w, u_r the rigid translation of the gripper (every node moves with it) and
+M u'' + C u' + (K + K_c) u = K_c a + f_g, the anchors moving rigidly (a = u_r on the claws)
+and K u_r = 0 give
+    M w'' + C w' + (K + K_c) w = f_g - M u_r'' = G c(t),   G = [f_g, M e_x, M e_y, M e_z],
+    c = [1, -a_x, -a_y, -a_z]   (a the gripper's acceleration, held over a step).
+w = Phi q + S c: Phi the m lowest mass-normalised modes of (K + K_c) phi = omega^2 M phi
+(shift-invert eigsh), each q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = phi_i^T G c integrated
+exactly for a step-wise constant c (matrix exponential), zeta_i = beta omega_i / 2 (the
+stiffness-proportional damping projected on the modes, with K + K_c for K); the static
+correction S = ((K + K_c)^-1 - Phi Omega^-2 Phi^T) G restores the truncated modes' static
+response exactly. CoG, claw force and torque are linear in (q, c): a step costs O(m).
+Translation only: a tilting gripper needs the full solve (mode: full).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import expm
+from scipy.sparse.linalg import eigsh, splu
+
+from stbphd_cli.meat import GRAVITY
+
+
+@dataclass(frozen=True)
+class Reduced:
+    omega: np.ndarray  # (m,)
+    Ad: np.ndarray  # (m, 2, 2) exact one-step transition of [q, q']
+    Bd: np.ndarray  # (m, 2) response to a unit constant modal force over a step
+    PhiG: np.ndarray  # (m, 4) modal forcing per unit c
+    cog_q: np.ndarray  # (3, m) CoG shift per unit q
+    cog_s: np.ndarray  # (3, 4) CoG shift of the static correction per unit c
+    force_q: np.ndarray  # (3, m) claw force per unit q
+    force_s: np.ndarray  # (3, 4)
+    claw_dofs: np.ndarray  # (3, n_claw_nodes) dofs of the claw nodes
+    claw_X: np.ndarray  # (n_claw_nodes, 3)
+    kc_claw: np.ndarray  # (3, n_claw_nodes) claw spring stiffness per dof
+    Phi_claw: np.ndarray  # (3, n_claw_nodes, m)
+    S_claw: np.ndarray  # (3, n_claw_nodes, 4)
+    cog0: np.ndarray  # (3,) undeformed CoG at grasp
+
+
+def reduce(body, beta: float, n_modes: int, tau: float) -> Reduced:
+    KK = (body.K + body.Kc).tocsc()
+    M = sp.diags(body.m_dof).tocsc()
+    n_modes = min(n_modes, KK.shape[0] - 2)
+    w2, Phi = eigsh(KK, k=n_modes, M=M, sigma=0.0, which="LM")
+    order = np.argsort(w2)
+    w2, Phi = w2[order], Phi[:, order]
+    omega = np.sqrt(np.maximum(w2, 0.0))
+    G = np.zeros((KK.shape[0], 4))
+    for d in range(3):
+        G[body.dofs[d], 0] = body.mass * GRAVITY[d]
+        G[body.dofs[d], 1 + d] = body.mass
+    PhiG = Phi.T @ G
+    S = splu(KK).solve(G) - Phi @ (PhiG / w2[:, None])
+    Ad, Bd = np.empty((n_modes, 2, 2)), np.empty((n_modes, 2))
+    for i, (w, z) in enumerate(zip(omega, beta * omega / 2)):
+        A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+        E = expm(A * tau)
+        Ad[i] = E
+        Bd[i] = np.linalg.solve(A, (E - np.eye(2)) @ np.array([0.0, 1.0]))
+    Mt = body.mass.sum()
+    cog_q = np.stack([body.mass @ Phi[body.dofs[d]] for d in range(3)]) / Mt
+    cog_s = np.stack([body.mass @ S[body.dofs[d]] for d in range(3)]) / Mt
+    kc = body.Kc.diagonal()
+    claw_nodes = np.unique(np.concatenate(body.claw_nodes))
+    cd = body.dofs[:, claw_nodes]
+    force_q = np.stack([-(kc[cd[d]] @ Phi[cd[d]]) for d in range(3)])
+    force_s = np.stack([-(kc[cd[d]] @ S[cd[d]]) for d in range(3)])
+    return Reduced(omega, Ad, Bd, PhiG, cog_q, cog_s, force_q, force_s, cd, body.X[claw_nodes],
+                   kc[cd], Phi[cd], S[cd], body.mass @ body.X / Mt)
+
+
+@dataclass(frozen=True)
+class ReducedState:
+    """Modal coordinates x = [q, q'] (m, 2), the forcing coefficients c (4,) last applied."""
+
+    x: np.ndarray
+    c: np.ndarray
+
+
+def coefficients(accel: np.ndarray) -> np.ndarray:
+    return np.array([1.0, -accel[0], -accel[1], -accel[2]])
+
+
+def static_state(red: Reduced, c: np.ndarray) -> ReducedState:
+    """At rest relative to the gripper: q = Omega^-2 Phi^T G c (with S c this is the exact
+    static deformation)."""
+    q = red.PhiG @ c / red.omega**2
+    return ReducedState(np.stack([q, np.zeros_like(q)], axis=1), c)
+
+
+def advance(red: Reduced, s: ReducedState, c: np.ndarray) -> ReducedState:
+    f = red.PhiG @ c
+    x = np.einsum("mij,mj->mi", red.Ad, s.x) + red.Bd * f[:, None]
+    return ReducedState(x, c)
+
+
+def outputs(red: Reduced, s: ReducedState, disp: np.ndarray, grip: np.ndarray):
+    """CoG (3,), CoG velocity relative to the gripper (3,), claw force (3,) and torque about
+    the grasp centre (3,) for gripper translation `disp` (3,) since grasp."""
+    q, qd = s.x[:, 0], s.x[:, 1]
+    cog = red.cog0 + disp + red.cog_q @ q + red.cog_s @ s.c
+    vel_rel = red.cog_q @ qd
+    force = red.force_q @ q + red.force_s @ s.c
+    w = red.Phi_claw @ q + red.S_claw @ s.c  # (3, n_claw)
+    f_nodes = -(red.kc_claw * w).T  # (n_claw, 3)
+    pos = red.claw_X + disp + w.T
+    torque = np.cross(pos - grip, f_nodes).sum(axis=0)
+    return cog, vel_rel, force, torque
