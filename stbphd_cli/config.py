@@ -251,6 +251,9 @@ def validate(cfg: DictConfig) -> list[str]:
             errors.append(f"{key}={_fmt(value)}: must be {allowed}")
     if cfg.source.name == "recording" and not cfg.recording.path:
         errors.append("recording.path=None: must name a recording file (CSV, Parquet or ROS 2 bag)")
+    if cfg.dynamics.get("mode") == "reduced" and cfg.controller.name != "none":
+        errors.append(f"dynamics.mode=reduced: a translating gripper only; with controller={cfg.controller.name} "
+                      "(it tilts the gripper) use dynamics.mode=full")
     angles = cfg.meat.claw_angles_deg
     if angles is not None and len(angles) != cfg.meat.claws:
         errors.append(f"meat.claw_angles_deg={_fmt(angles)}: must have meat.claws={cfg.meat.claws} angles (or be null)")
