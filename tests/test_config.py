@@ -11,6 +11,11 @@ def test_defaults_and_presets_are_valid(make_cfg):
         assert validate(make_cfg(*ov)) == []
 
 
+def test_reduced_body_with_a_tilting_controller_is_refused(make_cfg):
+    errors = validate(make_cfg("dynamics=fem", "dynamics.mode=reduced", "controller=posture"))
+    assert errors and errors[0].startswith("dynamics.mode=reduced")
+
+
 @pytest.mark.parametrize("override, key", [
     ("loss=nan", "loss"), ("loss=1.0", "loss"), ("mass=inf", "mass"), ("gamma=-0.1", "gamma"),
     ("meat.E=0", "meat.E"), ("meat.nu=0", "meat.nu"), ("meat.claws=0", "meat.claws"),
@@ -18,11 +23,6 @@ def test_defaults_and_presets_are_valid(make_cfg):
     ("meat.claw_angles_deg=[0,90]", "meat.claw_angles_deg"), ("filter.window=1", "filter.window"),
     ("filter.reference=future", "filter.reference"), ("dropout.burst_len=0.5", "dropout.burst_len"),
 ])
-def test_reduced_body_with_a_tilting_controller_is_refused(make_cfg):
-    errors = validate(make_cfg("dynamics=fem", "dynamics.mode=reduced", "controller=posture"))
-    assert errors and errors[0].startswith("dynamics.mode=reduced")
-
-
 def test_out_of_range_values_are_named(make_cfg, override, key):
     errors = validate(make_cfg(override))
     assert errors and errors[0].startswith(f"{key}=")
