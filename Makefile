@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench reproduce clean
+.PHONY: run test bench reproduce cholmod clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,13 @@ reproduce: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_filter.py
 	$(BIN)/python scripts/bench_filters.py
+
+# Optional: CHOLMOD (scikit-sparse) for the 31^3 deformable body. Needs root for Debian's
+# SuiteSparse headers and the pthread OpenBLAS (without it CHOLMOD factors ~10x slower);
+# scikit-sparse 0.4.16 builds against Debian's SuiteSparse, 0.5.0 does not.
+cholmod: $(STAMP)
+	apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libsuitesparse-dev libopenblas0-pthread
+	$(BIN)/python -m pip install --quiet 'scikit-sparse==0.4.16'
 
 clean:
 	rm -rf $(VENV) build *.egg-info

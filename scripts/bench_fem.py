@@ -4,8 +4,9 @@ cost with element count. Each size runs in its own process (clean peak-memory fi
 
     .venv/bin/python scripts/bench_fem.py [--nodes 7 9 11 16] [--backend fem lattice]
 
-The 31^3 body of the paper needs the reduced-order model (not built yet): the full implicit
-solve with scipy's splu does not fit this machine's time budget there.
+Targets at 31^3 with CHOLMOD (issue 3): set-up <= 30 s, reduced-mode trial <= 50 ms, peak
+memory <= 4 GiB. "cached set-up" is a second build in the same process: the stiffness and
+reference modes come from the cache and the K + K_c factorisation from memory.
 """
 
 from __future__ import annotations
@@ -30,10 +31,10 @@ from stbphd_cli.meat import build_meat
 from stbphd_cli.registry import DYNAMICS
 from stbphd_cli.scenario import integrate, trial_rngs
 
-backend, nodes, cache = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+backend, nodes, cache, mode = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 register_configs()
 with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-    cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}", f"dynamics.cache_dir={cache}"])
+    cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}", f"dynamics.cache_dir={cache}", f"dynamics.mode={mode}"])
 rngs = trial_rngs(0, 0)
 meat = build_meat(cfg.meat, rngs["meat"])
 plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
@@ -52,23 +53,28 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--nodes", type=int, nargs="+", default=[7, 9, 11, 16])
     ap.add_argument("--backend", nargs="+", default=["fem", "lattice"])
+    ap.add_argument("--mode", nargs="+", default=["full", "reduced"])
     args = ap.parse_args()
-    print("| backend | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial s | peak MiB |")
-    print("|---|---|---|---|---|---|---|---|")
+    from stbphd_cli.dynamics.sparse import have_cholmod
+
+    print(f"sparse Cholesky: {'CHOLMOD' if have_cholmod() else 'scipy splu (no CHOLMOD)'}\n")
+    print("| backend | mode | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial ms | peak MiB |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for be in args.backend:
-        rows = []
-        for n in args.nodes:
-            with tempfile.TemporaryDirectory() as cache:
-                out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache], capture_output=True,
-                                     text=True, check=True).stdout
-            r = json.loads(out.strip().splitlines()[-1])
-            rows.append(r)
-            print(f"| {be} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | {r['cached_setup_s']:.2f} "
-                  f"| {r['trial_s']:.2f} | {r['peak_mib']:.0f} |")
-        e = np.log([r["elements"] for r in rows])
-        t = np.log([r["trial_s"] for r in rows])
-        slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
-        print(f"| {be} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |")
+        for mode in args.mode:
+            rows = []
+            for n in args.nodes:
+                with tempfile.TemporaryDirectory() as cache:
+                    out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode],
+                                         capture_output=True, text=True, check=True).stdout
+                r = json.loads(out.strip().splitlines()[-1])
+                rows.append(r)
+                print(f"| {be} | {mode} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | "
+                      f"{r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | {r['peak_mib']:.0f} |", flush=True)
+            e = np.log([r["elements"] for r in rows])
+            t = np.log([r["trial_s"] for r in rows])
+            slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
+            print(f"| {be} | {mode} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |", flush=True)
 
 
 if __name__ == "__main__":

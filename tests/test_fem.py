@@ -173,3 +173,17 @@ def test_reduced_mode_refuses_a_tilting_gripper(make_cfg):
     s = backend.init(plan)
     with pytest.raises(ValueError, match="mode=full"):
         backend.step(s, plan, np.array([0.1, 0.0]))
+
+
+def test_cholmod_and_superlu_give_the_same_solution():
+    import scipy.sparse as sp
+
+    from stbphd_cli.dynamics.sparse import factorize, have_cholmod
+
+    if not have_cholmod():
+        pytest.skip("CHOLMOD not installed (make cholmod)")
+    rng = np.random.default_rng(0)
+    A = sp.random(300, 300, density=0.02, random_state=1)
+    A = (A @ A.T + sp.eye(300)).tocsc()
+    b = rng.normal(size=(300, 3))
+    np.testing.assert_allclose(factorize(A)(b), factorize(A, prefer_cholmod=False)(b), rtol=1e-10, atol=1e-12)

@@ -28,13 +28,16 @@ from typing import ClassVar, Optional
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from stbphd_cli.dynamics import reduced as rd
 from stbphd_cli.dynamics.point_mass import PointMassState, tilt_matrix
+from stbphd_cli.dynamics.sparse import factorize
 from stbphd_cli.gripper import GripperPlan
 from stbphd_cli.meat import GRAVITY, MeatCut
 from stbphd_cli.registry import DYNAMICS
+
+
+_FACTORS: dict = {}  # in-process cache of the K + K_c factorisation (see Fem.reference)
 
 
 @dataclass
@@ -59,7 +62,7 @@ class FemBody:
     C: sp.csr_matrix
     Kc: sp.csr_matrix  # claw springs, diagonal
     claw_nodes: list  # per claw: node indices
-    lu: object  # factorised system matrix
+    solve: object  # x = solve(b) for the backward-Euler system matrix
     m_dof: np.ndarray  # (3N,) the lumped mass of each dof
     KKc: sp.csr_matrix  # K + K_c
 
@@ -181,6 +184,33 @@ class Fem:
         return sp.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=tuple(a["shape"])), a["dofs"]
 
     @classmethod
+    def reference(cls, body: FemBody, meat: MeatCut, params):
+        """The factorisation of K + K_c (kept in memory for the job: it does not depend on the
+        trial's density) and the reference modes (on disk, keyed like the stiffness plus the
+        claws), computed once with the uniform-density mass."""
+        key = (params.name, int(params.nodes), tuple(np.round(meat.dims, 12)), meat.E, meat.nu,
+               tuple(np.round(meat.claws - meat.centre0, 9).ravel()), float(params.claw_radius_cm),
+               float(params.claw_stiffness_n_m), int(params.modes))
+        if key not in _FACTORS:
+            _FACTORS.clear()  # one body at a time: a 31^3 factor is ~2 GiB
+            _FACTORS[key] = factorize(body.KKc)
+        solve = _FACTORS[key]
+        m_uniform = np.full_like(body.m_dof, meat.mass / body.X.shape[0])
+
+        def build():
+            return {"Phi": rd.reference_modes(body.KKc, solve, m_uniform, int(params.modes))}
+
+        if params.cache_dir:
+            from pathlib import Path
+
+            from stbphd_cli.cache import cached
+
+            basis = cached(Path(params.cache_dir), {"what": "modes", "key": list(map(str, key))}, build)["Phi"]
+        else:
+            basis = build()["Phi"]
+        return solve, basis
+
+    @classmethod
     def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
               rng: np.random.Generator) -> "Fem":
         mesh = box_mesh(meat.dims, meat.centre0, int(params.nodes))
@@ -211,14 +241,14 @@ class Fem:
         beta = 2 * float(params.damping_ratio) / omega
         C = (beta * K).tocsr()
         A = (sp.diags(Mv / tau) + C + tau * (K + Kc)).tocsc()
-        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, splu(A), Mv, (K + Kc).tocsr())
+        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, factorize(A) if params.mode == "full" else None,
+                       Mv, (K + Kc).tocsr())
         red = None
         if params.mode == "reduced":
-            from stbphd_cli.dynamics.reduced import reduce
-
             if not params.gravity:
                 raise ValueError("dynamics.mode=reduced needs gravity (it is one of its load vectors)")
-            red = reduce(body, beta, int(params.modes), tau)
+            solve, basis = cls.reference(body, meat, params)
+            red = rd.reduce(body, beta, int(params.modes), tau, basis, solve)
         return cls(meat, tau, body, X - plan.p[0], bool(params.gravity), red)
 
     def gravity_load(self) -> np.ndarray:
@@ -235,7 +265,7 @@ class Fem:
         if self.reduced is not None:
             return self.reduced_view(0, 0.0, plan, rd.static_state(self.reduced, rd.coefficients(np.zeros(3))))
         b = self.body
-        u = splu((b.K + b.Kc).tocsc()).solve(self.gravity_load())
+        u = factorize(b.KKc)(self.gravity_load())
         w = np.zeros_like(u)
         for d in range(3):
             w[b.dofs[d]] = plan.v[0][d]
@@ -273,7 +303,7 @@ class Fem:
         b, tau = self.body, self.tau
         a = self.anchors(plan, s.k + 1, tilt)
         rhs = b.m_dof * s.w / tau - b.KKc @ s.u + b.Kc @ a + self.gravity_load()
-        v = b.lu.solve(rhs)
+        v = b.solve(rhs)
         u = s.u + tau * v
         f_claw = b.Kc @ (a - u)  # what the claw springs apply to the body
         F = np.array([f_claw[b.dofs[d]].sum() for d in range(3)])

@@ -7,7 +7,9 @@ and K u_r = 0 give
     M w'' + C w' + (K + K_c) w = f_g - M u_r'' = G c(t),   G = [f_g, M e_x, M e_y, M e_z],
     c = [1, -a_x, -a_y, -a_z]   (a the gripper's acceleration, held over a step).
 w = Phi q + S c: Phi the m lowest mass-normalised modes of (K + K_c) phi = omega^2 M phi
-(shift-invert eigsh), each q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = phi_i^T G c integrated
+(shift-invert eigsh once per mesh/material/claws, cached; a trial's own density field
+enters by a Rayleigh-Ritz update in that basis plus the static responses K^-1 G), each
+q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = phi_i^T G c integrated
 exactly for a step-wise constant c (matrix exponential), zeta_i = beta omega_i / 2 (the
 stiffness-proportional damping projected on the modes, with K + K_c for K); the static
 correction S = ((K + K_c)^-1 - Phi Omega^-2 Phi^T) G restores the truncated modes' static
@@ -21,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import expm
-from scipy.sparse.linalg import eigsh, splu
+from scipy.linalg import eigh, expm
+from scipy.sparse.linalg import LinearOperator, eigsh
 
 from stbphd_cli.meat import GRAVITY
 
@@ -45,20 +47,46 @@ class Reduced:
     cog0: np.ndarray  # (3,) undeformed CoG at grasp
 
 
-def reduce(body, beta: float, n_modes: int, tau: float) -> Reduced:
-    KK = (body.K + body.Kc).tocsc()
-    M = sp.diags(body.m_dof).tocsc()
-    n_modes = min(n_modes, KK.shape[0] - 2)
-    w2, Phi = eigsh(KK, k=n_modes, M=M, sigma=0.0, which="LM")
-    order = np.argsort(w2)
-    w2, Phi = w2[order], Phi[:, order]
-    omega = np.sqrt(np.maximum(w2, 0.0))
-    G = np.zeros((KK.shape[0], 4))
+def load_vectors(body) -> np.ndarray:
+    """G = [f_g, M e_x, M e_y, M e_z] (3N, 4)."""
+    G = np.zeros((body.KKc.shape[0], 4))
     for d in range(3):
         G[body.dofs[d], 0] = body.mass * GRAVITY[d]
         G[body.dofs[d], 1 + d] = body.mass
+    return G
+
+
+def reference_modes(KK: sp.spmatrix, solve, m_dof: np.ndarray, n_modes: int) -> np.ndarray:
+    """The n lowest modes of (K + K_c) phi = omega^2 M phi by shift-invert Lanczos, the
+    inverse applied with the given factorisation of K + K_c."""
+    n = KK.shape[0]
+    OPinv = LinearOperator((n, n), matvec=lambda x: solve(np.asarray(x).ravel()), dtype=float)
+    _, Phi = eigsh(KK, k=min(n_modes, n - 2), M=sp.diags(m_dof).tocsc(), sigma=0.0, which="LM", OPinv=OPinv)
+    return Phi
+
+
+def ritz(KK: sp.spmatrix, m_dof: np.ndarray, V: np.ndarray, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rayleigh-Ritz in span(V): the n lowest (omega^2, M-normalised modes) of the projected
+    problem (V^T (K + K_c) V) y = omega^2 (V^T M V) y. Exact when V holds the true modes; a
+    new density field (new M) costs one small dense eigenproblem instead of a new Lanczos."""
+    Q, _ = np.linalg.qr(V)
+    Kr = Q.T @ (KK @ Q)
+    Mr = Q.T @ (m_dof[:, None] * Q)
+    w2, Y = eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
+    return w2[:n_modes], Q @ Y[:, :n_modes]
+
+
+def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve) -> Reduced:
+    """The reduced model of `body` for its own mass matrix, from a reference basis (modes of
+    a reference body of the same mesh, material and claws) enriched with the static
+    responses to this body's loads, via Rayleigh-Ritz. `solve` applies (K + K_c)^-1."""
+    KK = body.KKc
+    G = load_vectors(body)
+    KG = solve(G)
+    w2, Phi = ritz(KK, body.m_dof, np.hstack([basis, KG]), n_modes)
+    omega = np.sqrt(np.maximum(w2, 0.0))
     PhiG = Phi.T @ G
-    S = splu(KK).solve(G) - Phi @ (PhiG / w2[:, None])
+    S = KG - Phi @ (PhiG / w2[:, None])
     Ad, Bd = np.empty((n_modes, 2, 2)), np.empty((n_modes, 2))
     for i, (w, z) in enumerate(zip(omega, beta * omega / 2)):
         A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
