@@ -187,3 +187,17 @@ def test_cholmod_and_superlu_give_the_same_solution():
     A = (A @ A.T + sp.eye(300)).tocsc()
     b = rng.normal(size=(300, 3))
     np.testing.assert_allclose(factorize(A)(b), factorize(A, prefer_cholmod=False)(b), rtol=1e-10, atol=1e-12)
+
+
+def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):
+    from skfem import Basis, ElementHex1, ElementVector, asm
+    from skfem.models.elasticity import lame_parameters, linear_elasticity
+
+    from stbphd_cli.dynamics.fem import box_mesh
+
+    meat = build_meat(make_cfg().meat, trial_rngs(0, 0)["meat"])
+    mesh = box_mesh(np.array([0.3, 0.2, 0.1]), np.array([0.1, 0.2, 0.3]), 5)
+    K, _ = Fem.stiffness(mesh, meat)
+    ref = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)),
+              Basis(mesh, ElementVector(ElementHex1()), intorder=2))
+    assert abs(K - ref).max() < 1e-9 * abs(ref).max()

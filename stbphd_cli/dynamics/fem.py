@@ -155,12 +155,27 @@ class Fem:
 
     @staticmethod
     def stiffness(mesh, meat: MeatCut) -> tuple[sp.csr_matrix, np.ndarray]:
-        """K (3N, 3N) from Hooke's law (scikit-fem) and the dof numbering (3, N)."""
-        from skfem import Basis, ElementHex1, ElementVector, asm
+        """K (3N, 3N) from Hooke's law and the dof numbering (3, N). The box mesh's cells are
+        congruent, so scikit-fem assembles one cell's 24 x 24 matrix and it is scattered to
+        every cell (COO; ~10x faster than assembling each cell at 31^3, and equal to
+        scikit-fem's own assembly to rounding -- tested)."""
+        from skfem import Basis, ElementHex1, ElementVector, MeshHex, asm
         from skfem.models.elasticity import lame_parameters, linear_elasticity
 
-        basis = Basis(mesh, ElementVector(ElementHex1()), intorder=2)
-        return asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), basis).tocsr(), basis.nodal_dofs
+        element = ElementVector(ElementHex1())
+        basis = Basis(mesh, element, intorder=2)
+        p = mesh.p[:, mesh.t[:, 0]]
+        h = p.max(axis=1) - p.min(axis=1)
+        one = Basis(MeshHex.init_tensor(*[np.array([0.0, d]) for d in h]), element, intorder=2)
+        k1 = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)), one).toarray()
+        ke = k1[np.ix_(one.element_dofs[:, 0], one.element_dofs[:, 0])]
+        ed = basis.element_dofs  # (24, Ne)
+        rows = np.repeat(ed, 24, axis=0)
+        cols = np.tile(ed, (24, 1))
+        vals = np.repeat(ke.ravel()[:, None], ed.shape[1], axis=1)
+        n = basis.N
+        K = sp.coo_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n)).tocsr()
+        return K, basis.nodal_dofs
 
     @classmethod
     def cached_stiffness(cls, mesh, meat: MeatCut, params) -> tuple[sp.csr_matrix, np.ndarray]:
