@@ -39,7 +39,7 @@ rngs = trial_rngs(0, 0)
 meat = build_meat(cfg.meat, rngs["meat"])
 plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
 cls = DYNAMICS.get(backend)
-with threadpool_limits(1):
+with threadpool_limits(int(sys.argv[5]) if len(sys.argv) > 5 else 1):
     t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); cold = time.perf_counter() - t0
     t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); warm = time.perf_counter() - t0
     t0 = time.perf_counter(); integrate(b, plan, meat); trial = time.perf_counter() - t0

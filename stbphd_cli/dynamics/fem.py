@@ -50,7 +50,7 @@ class FemParams:
     gravity: bool = True
     cache_dir: Optional[str] = "outputs/cache"  # assembled stiffness, reused across trials; null: off
     mode: str = "full"  # full: implicit solve of every dof; reduced: modes + static correction
-    modes: int = 20  # fixed-claw modes kept in the reduced model
+    modes: int = 10  # fixed-claw modes kept in the reduced model (the static correction covers the rest)
 
 
 @dataclass(frozen=True)
