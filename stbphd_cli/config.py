@@ -31,6 +31,9 @@ class MeatSchema:
     volume: Optional[float] = None  # m^3
     rho0: float = 975.0  # kg/m^3, mean density
     aspect: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])  # box side ratios x:y:z
+    shape: str = "box"  # box, or blob: a seeded smooth irregular cut of the same volume
+    blob_roughness: float = 0.15  # relative radius modulation of the blob
+    blob_modes: int = 4
     density_amplitude: float = 0.04  # std of delta_rho / rho0 (zero-sum perturbation)
     density_modes: int = 6  # number of smooth random Fourier modes in delta_rho
     E: float = 3.0e6  # Pa, Young's modulus
@@ -187,6 +190,9 @@ CHECKS: list[Check] = [
     ("meat.claws", lambda v: v >= 1, ">= 1"),
     ("meat.density_amplitude", lambda v: 0 <= v < 1, "in [0, 1)"),
     ("meat.density_modes", lambda v: v >= 1, ">= 1"),
+    ("meat.shape", lambda v: v in ("box", "blob"), "box or blob"),
+    ("meat.blob_roughness", lambda v: 0 <= v < 0.5, "in [0, 0.5)"),
+    ("meat.blob_modes", lambda v: v >= 1, ">= 1"),
     ("meat.claw_height_frac", lambda v: 0 < v < 1, "in (0, 1)"),
     ("meat.initial_speed_cm_s", *_nonneg),
     ("meat.aspect", lambda v: len(v) == 3 and all(x > 0 for x in v), "3 positive ratios"),

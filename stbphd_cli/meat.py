@@ -12,6 +12,50 @@ GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2 (Table 1: g = 9.81 N/kg)
 
 
 @dataclass(frozen=True)
+class Shape:
+    """The cut's shape, body-local (centred at its geometric centre): a box of half extents
+    `half`, or a seeded smooth blob -- an ellipsoid of semi-axes `half` whose radius is
+    modulated by 1 + eps * sum_j cos(k_j . n + phi_j) / sqrt(J) in each direction n."""
+
+    kind: str
+    half: np.ndarray
+    k: np.ndarray
+    phi: np.ndarray
+    eps: float
+
+    def inside(self, x: np.ndarray) -> np.ndarray:
+        """Which points (N, 3) lie inside."""
+        if self.kind == "box":
+            return np.all(np.abs(x) <= self.half + 1e-12, axis=1)
+        y = x / self.half
+        r = np.linalg.norm(y, axis=1)
+        n = y / np.maximum(r, 1e-12)[:, None]
+        lim = 1.0 + self.eps * np.cos(n @ self.k.T + self.phi).sum(axis=1) / np.sqrt(len(self.phi))
+        return r <= lim
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Half extents of a bounding box."""
+        return self.half * (1.0 + (self.eps if self.kind == "blob" else 0.0))
+
+
+def make_shape(spec: DictConfig, dims: np.ndarray, rng: np.random.Generator) -> Shape:
+    if spec.shape == "box":
+        return Shape("box", dims / 2, np.zeros((0, 3)), np.zeros(0), 0.0)
+    # An ellipsoid of the box's volume: semi-axes (6 / pi)^(1/3) times the half sides.
+    half = dims / 2 * (6.0 / np.pi) ** (1.0 / 3.0)
+    J = int(spec.blob_modes)
+    blob = Shape("blob", half, rng.normal(0.0, 2.0, size=(J, 3)), rng.uniform(0, 2 * np.pi, J),
+                 float(spec.blob_roughness))
+    # The modulation changes the volume: rescale so the blob has the spec's volume (counted
+    # on a 48^3 grid over its bounding box).
+    pts = cell_centres(2 * blob.extent, 48)
+    vol = blob.inside(pts).mean() * float(np.prod(2 * blob.extent))
+    scale = (float(np.prod(dims)) / vol) ** (1.0 / 3.0)
+    return Shape("blob", half * scale, blob.k, blob.phi, blob.eps)
+
+
+@dataclass(frozen=True)
 class MeatCut:
     """mass M (kg), volume V (m^3), box side lengths `dims` (3,), the CoG at grasp `cog0`
     (3,), its offset from the box's geometric centre caused by delta_rho `density_offset`
@@ -27,6 +71,7 @@ class MeatCut:
     density: DensityField
     E: float
     nu: float
+    shape: Shape
 
     @property
     def centre0(self) -> np.ndarray:
@@ -92,26 +137,29 @@ def cell_centres(dims: np.ndarray, n: int) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
-def claw_points(dims: np.ndarray, angles_deg: np.ndarray, height_frac: float) -> np.ndarray:
-    """Contact points (n, 3), box-local: where a ray at each angle around the vertical axis
-    leaves the box's side faces, at height (height_frac - 1/2) * dz above the centre."""
+def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.ndarray:
+    """Contact points (n, 3), body-local: where a horizontal ray at each angle around the
+    vertical axis, at height (height_frac - 1/2) * 2 * half_z above the centre, leaves the
+    shape (bisection on Shape.inside)."""
     th = np.deg2rad(angles_deg)
-    d = np.stack([np.cos(th), np.sin(th)], axis=1)
-    half = dims[:2] / 2
-    # Distance along each ray to the first side face it meets.
-    with np.errstate(divide="ignore"):
-        s = np.min(np.where(np.abs(d) > 1e-12, half / np.abs(d), np.inf), axis=1)
-    xy = d * s[:, None]
-    z = np.full((len(th), 1), (height_frac - 0.5) * dims[2])
-    return np.hstack([xy, z])
+    d = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], axis=1)
+    z = (height_frac - 0.5) * 2 * shape.half[2]
+    lo, hi = np.zeros(len(th)), np.full(len(th), 2.0 * float(shape.extent.max()))
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        inside = shape.inside(d * mid[:, None] + [0.0, 0.0, z])
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return d * lo[:, None] + [0.0, 0.0, z]
 
 
 def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> MeatCut:
-    """Sample one meat cut: the density field on a grid^3 lumped-mass grid gives the CoG
-    offset r_c - centre = (1/M) sum_i m_i b_i with m_i = (rho0 + delta_rho_i) V / grid^3."""
+    """Sample one meat cut: the density field on the grid^3 lumped-mass points inside the
+    shape gives the CoG offset r_c - centre = (1/M) sum_i m_i b_i, m_i = M (1 + delta_i) / N."""
     mass, volume = mass_and_volume(spec)
     dims = box_dims(volume, spec.aspect)
-    pts = cell_centres(dims, grid)
+    shape = make_shape(spec, dims, rng)
+    pts = cell_centres(2 * shape.extent, grid)
+    pts = pts[shape.inside(pts)]
     field = draw_density(dims, float(spec.density_amplitude), int(spec.density_modes), rng)
     rel = field.relative(pts)
     m_i = (1.0 + rel) * (mass / pts.shape[0])
@@ -126,5 +174,5 @@ def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> Me
     angles = angles + rng.normal(0.0, float(spec.claw_jitter_deg), size=n)
     cog0 = np.asarray(spec.initial_cog_cm, dtype=float) / 100.0
     centre = cog0 - offset
-    claws = claw_points(dims, angles, float(spec.claw_height_frac)) + centre
-    return MeatCut(mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu))
+    claws = claw_points(shape, angles, float(spec.claw_height_frac)) + centre
+    return MeatCut(mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu), shape)

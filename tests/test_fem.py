@@ -201,3 +201,41 @@ def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):
     ref = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)),
               Basis(mesh, ElementVector(ElementHex1()), intorder=2))
     assert abs(K - ref).max() < 1e-9 * abs(ref).max()
+
+
+def test_irregular_cut_runs_and_keeps_the_invariants(make_cfg):
+    """A seeded smooth blob voxelised: its volume is the spec's within 10 %, the claws carry
+    M g at rest, and the CoG momentum balance holds along the trial."""
+    backend, truth, plan = fem_truth(make_cfg, "meat.shape=blob", "dynamics.nodes=11")
+    b = backend.body
+    assert truth.meat.shape.kind == "blob"
+    M = truth.meat.mass
+    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
+                               atol=1e-8 * M * 9.81)
+    s = backend.init(plan)
+    f = b.Kc @ (backend.anchors(plan, 0, None) - s.u)
+    F = np.array([f[b.dofs[d]].sum() for d in range(3)])
+    np.testing.assert_allclose(F, -M * GRAVITY, atol=1e-9 * M * 9.81)
+
+
+def test_blob_volume_matches_the_spec(make_cfg):
+    from stbphd_cli.dynamics.fem import body_mesh
+
+    meat = build_meat(make_cfg("meat.shape=blob").meat, trial_rngs(0, 3)["meat"])
+    mesh = body_mesh(meat, 0, 0.01)
+    X = mesh.p.T
+    cell = X[mesh.t[:, 0]]
+    vol = np.prod(cell.max(axis=0) - cell.min(axis=0)) * mesh.t.shape[1]
+    assert vol == pytest.approx(meat.volume, rel=0.10)
+
+
+def test_element_count_grows_with_volume_at_fixed_element_size(make_cfg):
+    from stbphd_cli.dynamics.fem import body_mesh
+
+    counts = []
+    for preset in ("sim_v020", "sim_v030", "sim_v045"):
+        meat = build_meat(make_cfg(f"meat={preset}").meat, trial_rngs(0, 0)["meat"])
+        counts.append(body_mesh(meat, 0, 0.02).t.shape[1])
+    assert counts[0] < counts[1] < counts[2]
+    # ~ proportional to volume (0.02 : 0.03 : 0.045), up to the rounding of the grid.
+    assert counts[2] / counts[0] == pytest.approx(0.045 / 0.02, rel=0.35)

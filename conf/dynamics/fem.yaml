@@ -1,12 +1,17 @@
-# Linear-elastic FEM body (scikit-fem hexahedra), full implicit solve, claws as physical
-# footprints tied to the gripper (stbphd_cli/dynamics/fem.py). E and nu come from meat.
+# Linear-elastic FEM body (scikit-fem hexahedra; E and nu from meat), claws as physical
+# footprints tied to the gripper (stbphd_cli/dynamics/fem.py).
+#   mode=full: implicit solve of every dof (the reference; takes the posture tilt)
+#   mode=reduced: fixed-claw modes + static correction (fast sweeps; 31^3 with CHOLMOD)
 defaults:
   - /dynamics_fem_schema@_here_
   - _self_
 name: fem
-nodes: 9
+mode: full
+modes: 10
+nodes: 9                  # per side of the bounding box; the paper's body: 31
+element_size_cm: null     # or a fixed voxel size: the element count then grows with volume
 claw_radius_cm: 3.0
 claw_stiffness_n_m: 2.0e4
 damping_ratio: 0.7
 gravity: true
-cache_dir: outputs/cache   # assembled stiffness, reused across trials and sweep jobs
+cache_dir: outputs/cache  # assembled stiffness and reference modes, reused across trials and jobs

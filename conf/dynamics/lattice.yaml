@@ -1,12 +1,17 @@
-# The paper's lumped-mass lattice (Section 3.1): 18-neighbour central springs (so nu = 0.25),
-# with the FEM backend's mass, claws and implicit time stepping (stbphd_cli/dynamics/fem.py).
+# The paper's lumped-mass lattice: 18-neighbour central springs (so nu = 0.25; E from meat),
+# with the FEM backend's mass, claws, modes and time stepping (stbphd_cli/dynamics/fem.py).
+#   mode=full: implicit solve of every dof (the reference; takes the posture tilt)
+#   mode=reduced: fixed-claw modes + static correction (fast sweeps; 31^3 with CHOLMOD)
 defaults:
   - /dynamics_lattice_schema@_here_
   - _self_
 name: lattice
-nodes: 9
+mode: full
+modes: 10
+nodes: 9                  # per side of the bounding box; the paper's body: 31
+element_size_cm: null     # or a fixed voxel size: the element count then grows with volume
 claw_radius_cm: 3.0
 claw_stiffness_n_m: 2.0e4
 damping_ratio: 0.7
 gravity: true
-cache_dir: outputs/cache
+cache_dir: outputs/cache  # assembled stiffness and reference modes, reused across trials and jobs

@@ -8,6 +8,7 @@ meat:
   volume: null
   rho0: 975.0
   aspect: [2.0, 1.5, 1.0]
+  shape: box
   density_amplitude: 0.04
   density_modes: 6
   E: 3.0e6

@@ -37,13 +37,19 @@ from stbphd_cli.meat import GRAVITY, MeatCut
 from stbphd_cli.registry import DYNAMICS
 
 
+def shape_key(meat: MeatCut) -> str:
+    sh = meat.shape
+    return f"{sh.kind}:{np.round(sh.half, 12).tolist()}:{np.round(sh.k, 12).tolist()}:{np.round(sh.phi, 12).tolist()}:{sh.eps}"
+
+
 _FACTORS: dict = {}  # in-process cache of the K + K_c factorisation (see Fem.reference)
 
 
 @dataclass
 class FemParams:
     name: str = "fem"
-    nodes: int = 9  # nodes per box side (the paper's body: 31)
+    nodes: int = 9  # nodes per side of the bounding box (the paper's body: 31)
+    element_size_cm: Optional[float] = None  # fixed voxel size instead: element count grows with volume
     claw_radius_cm: float = 3.0
     claw_stiffness_n_m: float = 2.0e4  # per claw, spread over its footprint
     damping_ratio: float = 0.7  # of the claw-support mode, via C = beta K
@@ -109,28 +115,54 @@ def box_mesh(dims: np.ndarray, centre: np.ndarray, n: int):
     return MeshHex.init_tensor(*axes)
 
 
-def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray, dims: np.ndarray,
+def body_mesh(meat: MeatCut, nodes: int, element_size: float | None):
+    """Hexahedral mesh of the cut: the voxels of a regular grid over its bounding box whose
+    centres lie inside its shape (the whole grid for a box). With `element_size` (m) the grid
+    spacing is fixed, so the element count grows with the cut's volume; else `nodes` per
+    side of the bounding box."""
+    from skfem import MeshHex
+
+    ext = 2 * meat.shape.extent
+    if element_size:
+        counts = np.maximum(2, np.round(ext / element_size).astype(int) + 1)
+    else:
+        counts = np.full(3, nodes)
+    axes = [np.linspace(c - e / 2, c + e / 2, n) for c, e, n in zip(meat.centre0, ext, counts)]
+    full = MeshHex.init_tensor(*axes)
+    if meat.shape.kind == "box":
+        return full
+    centres = full.p[:, full.t].mean(axis=1).T - meat.centre0
+    t = full.t[:, meat.shape.inside(centres)]
+    used, inv = np.unique(t, return_inverse=True)
+    return MeshHex(np.ascontiguousarray(full.p[:, used]), np.ascontiguousarray(inv.reshape(t.shape)))
+
+
+def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray,
               radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Surface nodes of the side face nearest to `contact` within `radius`, and their
-    tributary areas (a quarter of each boundary facet's area per corner node)."""
-    local = contact - centre
-    axis = int(np.argmax(np.abs(local[:2]) / (dims[:2] / 2)))
-    side = np.sign(local[axis])
-    plane = centre[axis] + side * dims[axis] / 2
+    """The claw's patch: nodes of the boundary facets that face the claw (outward normal
+    within 60 degrees of the horizontal claw direction) and lie within `radius` of the
+    contact point, with their tributary areas (a quarter of each facet's area per node)."""
+    d = (contact - centre) * [1.0, 1.0, 0.0]
+    d /= np.linalg.norm(d)
     facets = mesh.boundary_facets()
     fn = mesh.facets[:, facets]  # (4, F)
-    on = np.all(np.abs(X[fn, axis] - plane) < 1e-9, axis=0)
-    area = np.zeros(X.shape[0])
-    for f in fn[:, on].T:
-        p = X[f]
-        a = np.linalg.norm(np.cross(p[1] - p[0], p[3] - p[0]))  # a rectangular facet
-        area[f] += a / 4
-    cand = np.flatnonzero(area > 0)
-    d = np.linalg.norm(X[cand] - contact, axis=1)
-    inside = cand[d <= radius]
+    P = X[fn]  # (4, F, 3)
+    normal = np.cross(P[1] - P[0], P[3] - P[0])
+    area = np.linalg.norm(normal, axis=1)
+    normal /= area[:, None]
+    cell = mesh.f2t[0, facets]
+    outward = P.mean(axis=0) - X[mesh.t[:, cell]].mean(axis=0)
+    normal *= np.sign(np.einsum("fi,fi->f", normal, outward))[:, None]
+    facing = normal @ d > 0.5
+    node_area = np.zeros(X.shape[0])
+    for k in range(4):
+        np.add.at(node_area, fn[k, facing], area[facing] / 4)
+    cand = np.flatnonzero(node_area > 0)
+    dist = np.linalg.norm(X[cand] - contact, axis=1)
+    inside = cand[dist <= radius]
     if inside.size == 0:  # a footprint smaller than the mesh spacing: the nearest node
-        inside = cand[[int(np.argmin(d))]]
-    return inside, area[inside]
+        inside = cand[[int(np.argmin(dist))]]
+    return inside, node_area[inside]
 
 
 @DYNAMICS.register("fem")
@@ -188,6 +220,7 @@ class Fem:
         from stbphd_cli.cache import cached
 
         key = {"what": "stiffness", "backend": params.name, "nodes": int(params.nodes),
+               "element_size_cm": params.element_size_cm, "shape": shape_key(meat),
                "dims": [round(float(d), 12) for d in meat.dims], "E": meat.E, "nu": meat.nu}
 
         def build():
@@ -203,7 +236,8 @@ class Fem:
         """The factorisation of K + K_c (kept in memory for the job: it does not depend on the
         trial's density) and the reference modes (on disk, keyed like the stiffness plus the
         claws), computed once with the uniform-density mass."""
-        key = (params.name, int(params.nodes), tuple(np.round(meat.dims, 12)), meat.E, meat.nu,
+        key = (params.name, int(params.nodes), params.element_size_cm, shape_key(meat),
+               tuple(np.round(meat.dims, 12)), meat.E, meat.nu,
                tuple(np.round(meat.claws - meat.centre0, 9).ravel()), float(params.claw_radius_cm),
                float(params.claw_stiffness_n_m), int(params.modes))
         if key not in _FACTORS:
@@ -228,7 +262,8 @@ class Fem:
     @classmethod
     def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
               rng: np.random.Generator) -> "Fem":
-        mesh = box_mesh(meat.dims, meat.centre0, int(params.nodes))
+        h = float(params.element_size_cm) / 100 if params.element_size_cm else None
+        mesh = body_mesh(meat, int(params.nodes), h)
         X = mesh.p.T.copy()
         K, dofs = cls.cached_stiffness(mesh, meat, params)
         # Lumped masses from element densities (zero-sum perturbation: total mass exact).
@@ -242,7 +277,7 @@ class Fem:
         kc = np.zeros(n_dof)
         claw_nodes = []
         for c in meat.claws:
-            nodes, area = footprint(mesh, X, c, meat.centre0, meat.dims, float(params.claw_radius_cm) / 100)
+            nodes, area = footprint(mesh, X, c, meat.centre0, float(params.claw_radius_cm) / 100)
             w = float(params.claw_stiffness_n_m) * area / area.sum()
             for d in range(3):
                 kc[dofs[d, nodes]] += w
