@@ -61,7 +61,9 @@ def reference_modes(KK: sp.spmatrix, solve, m_dof: np.ndarray, n_modes: int) -> 
     inverse applied with the given factorisation of K + K_c."""
     n = KK.shape[0]
     OPinv = LinearOperator((n, n), matvec=lambda x: solve(np.asarray(x).ravel()), dtype=float)
-    _, Phi = eigsh(KK, k=min(n_modes, n - 2), M=sp.diags(m_dof).tocsc(), sigma=0.0, which="LM", OPinv=OPinv)
+    # tol 1e-8: the modes feed a Ritz update, machine precision buys nothing but restarts.
+    _, Phi = eigsh(KK, k=min(n_modes, n - 2), M=sp.diags(m_dof).tocsc(), sigma=0.0, which="LM",
+                   OPinv=OPinv, tol=1e-8)
     return Phi
 
 
