@@ -12,7 +12,6 @@ import argparse
 import statistics
 import time
 
-import numpy as np
 from hydra import compose, initialize_config_dir
 from threadpoolctl import threadpool_limits
 

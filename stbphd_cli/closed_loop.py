@@ -12,20 +12,14 @@ import numpy as np
 from omegaconf import DictConfig
 
 from stbphd_cli.controller import Command
-from stbphd_cli.filters.base import Trace, collect
-from stbphd_cli.gripper import build_plan
-from stbphd_cli.meat import build_meat
-from stbphd_cli.registry import DYNAMICS
-from stbphd_cli.scenario import Measurements, Truth, control_input, draw_noise, measure
+from stbphd_cli.filters.base import collect
+from stbphd_cli.scenario import Measurements, Truth, control_input, draw_noise, measure, setup
 
 
 def run_closed_loop(cfg: DictConfig, rngs, filt, model, controller, prior_fn):
     """Returns (truth, measurements, trace, tilt (N, 2) rad, tilt rate (N, 2) rad/s).
     prior_fn(cog0, vel0) -> (m0, P0) is the filter's prior at grasp."""
-    meat = build_meat(cfg.meat, rngs["meat"])
-    lift = float(cfg.meat.initial_speed_cm_s) / 100.0
-    plan = build_plan(cfg.gripper, meat.grip_centre0, lift, float(cfg.T), float(cfg.tau))
-    backend = DYNAMICS.get(cfg.dynamics.name).build(cfg.dynamics, meat, plan, float(cfg.tau), rngs["dynamics"])
+    meat, plan, backend = setup(cfg, rngs)
     n = plan.t.size - 1
     noise = draw_noise(cfg, n, rngs)
     s = backend.init(plan)

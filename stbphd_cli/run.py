@@ -15,6 +15,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from stbphd_cli import sweep
+from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.io import write_parquet
 from stbphd_cli.trial import run_trial
 
@@ -62,9 +63,14 @@ def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) 
 
 
 def warm_up(cfg: DictConfig) -> None:
-    """One throw-away trial: it loads the compiled kernels, so that no timed trial includes
-    JIT loading. A zero KL threshold makes STB-PHD's compensation path run too."""
+    """One throw-away trial of the job's filter: it loads the compiled kernels, so that no
+    timed trial includes JIT loading. It runs on the cheap point-mass simulator whatever the
+    job's dynamics or source (the filter's kernels are the same), with a zero KL threshold so
+    that STB-PHD's compensation path runs too."""
     warm = cfg.copy()
+    warm.dynamics = OmegaConf.structured(PointMassParams)
+    warm.source.name = "simulator"
+    warm.controller.name = "none"
     if "kl_threshold" in warm.filter:
         warm.filter.kl_threshold = 0.0
     run_trial(warm, 0)

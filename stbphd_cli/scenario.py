@@ -41,12 +41,19 @@ class Truth:
     grip_vel: np.ndarray
 
 
-def simulate(cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> Truth:
+def setup(cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> tuple[MeatCut, GripperPlan, object]:
+    """The trial's meat cut, gripper plan and dynamics backend."""
     meat = build_meat(cfg.meat, rngs["meat"])
     lift = float(cfg.meat.initial_speed_cm_s) / 100.0
     plan = build_plan(cfg.gripper, meat.grip_centre0, lift, float(cfg.T), float(cfg.tau))
     backend = DYNAMICS.get(cfg.dynamics.name).build(
         cfg.dynamics, meat, plan, float(cfg.tau), rngs["dynamics"])
+    return meat, plan, backend
+
+
+def simulate(cfg: DictConfig, rngs: dict[str, np.random.Generator]) -> Truth:
+    """The open-loop true trajectory (the gripper follows its plan)."""
+    meat, plan, backend = setup(cfg, rngs)
     return integrate(backend, plan, meat)
 
 

@@ -12,7 +12,7 @@ from stbphd_cli import grasp, metrics, recording
 from stbphd_cli.closed_loop import run_closed_loop
 from stbphd_cli.filters.base import Trace, run_filter
 from stbphd_cli.filters.gm_phd import diag_cov
-from stbphd_cli.filters.model import LinearModel, cog_model
+from stbphd_cli.filters.model import cog_model
 from stbphd_cli.meat import build_meat, mass_and_volume
 from stbphd_cli.registry import CONTROLLERS, FILTERS
 from stbphd_cli.scenario import Measurements, Truth, obs_covariance, sense, simulate, trial_rngs

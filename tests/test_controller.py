@@ -5,19 +5,14 @@ import pytest
 
 from stbphd_cli import grasp
 from stbphd_cli.controller import Command
-from stbphd_cli.gripper import build_plan
-from stbphd_cli.meat import build_meat
-from stbphd_cli.registry import CONTROLLERS, DYNAMICS
-from stbphd_cli.scenario import trial_rngs
+from stbphd_cli.registry import CONTROLLERS
+from stbphd_cli.scenario import setup, trial_rngs
 from stbphd_cli.trial import run_trial
 
 
 def loop(cfg, estimate_of):
     """Point-mass grasp under posture control fed estimate_of(true CoG): the moment series."""
-    rngs = trial_rngs(0, 0)
-    meat = build_meat(cfg.meat, rngs["meat"])
-    plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, float(cfg.T), float(cfg.tau))
-    be = DYNAMICS.get("point_mass").build(cfg.dynamics, meat, plan, float(cfg.tau), rngs["dynamics"])
+    meat, plan, be = setup(cfg, trial_rngs(0, 0))
     ctrl = CONTROLLERS.get("posture").build(cfg.controller, float(cfg.tau))
     s, cmd, moments, offsets = be.init(plan), Command(np.zeros(2), np.zeros(2)), [], []
     for k in range(plan.t.size - 1):

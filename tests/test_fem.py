@@ -4,18 +4,14 @@ import numpy as np
 import pytest
 
 from stbphd_cli.dynamics.fem import Fem
-from stbphd_cli.gripper import build_plan
 from stbphd_cli.meat import GRAVITY, build_meat
-from stbphd_cli.scenario import integrate, trial_rngs
+from stbphd_cli.scenario import integrate, setup, trial_rngs
 from stbphd_cli.trial import run_trial
 
 
 def fem_truth(make_cfg, *ov):
     cfg = make_cfg("dynamics=fem", *ov)
-    rngs = trial_rngs(0, 0)
-    meat = build_meat(cfg.meat, rngs["meat"])
-    plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, float(cfg.T), float(cfg.tau))
-    backend = Fem.build(cfg.dynamics, meat, plan, float(cfg.tau), rngs["dynamics"])
+    meat, plan, backend = setup(cfg, trial_rngs(0, 0))
     return backend, integrate(backend, plan, meat), plan
 
 

@@ -178,7 +178,6 @@ def test_tpmbm_global_hypothesis_weights_by_hand(make_cfg):
     ppp = GaussianMixture(np.array([lam]), (m0 + 0.01)[None], Pp[None])
     s = TpmbmState(ppp, (Hyp(0.0, (Bern(1.0, m0.copy(), P0.copy()),)),), np.zeros(3), m0.copy())
     Z = np.vstack([m0[:3] + [0.002, 0, 0], m0[:3] + [0.0, 0.012, 0.0]])
-    H = model.H
     qb = [multivariate_normal(m0[:3], P0[:3, :3] + model.R).pdf(z) for z in Z]
     e = [pd * lam * multivariate_normal(m0[:3] + 0.01, Pp[:3, :3] + model.R).pdf(z) for z in Z]
     w = np.array([pd * qb[0] * (kappa + e[1]), pd * qb[1] * (kappa + e[0]),

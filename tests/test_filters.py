@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stbphd_cli.filters.base import run_filter
-from stbphd_cli.filters.stb_phd import StbPhd, compensation_covariance
+from stbphd_cli.filters.stb_phd import compensation_covariance
 from stbphd_cli.gaussian import GaussianMixture
-from stbphd_cli.scenario import Measurements, control_input, sense, simulate, trial_rngs
+from stbphd_cli.scenario import control_input, sense, simulate, trial_rngs
 from stbphd_cli.trial import build_filter, prior, run_trial
 
 

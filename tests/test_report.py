@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from stbphd_cli.io import write_parquet
-from stbphd_cli.report import discover, mean_ci, paper_values, write_report
+from stbphd_cli.report import mean_ci, paper_values, write_report
 from test_cli import stbphd
 
 

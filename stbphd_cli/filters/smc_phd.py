@@ -21,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
+from stbphd_cli.filters.gm_phd import (GMPHD_CHECKS, GmPhdParams,
                                        clutter_intensity, diag_cov)
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS

@@ -29,7 +29,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from stbphd_cli.filters.base import NAN3, StepOutput
+from stbphd_cli.filters.base import StepOutput
 from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, updated_means
