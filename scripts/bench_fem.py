@@ -39,7 +39,7 @@ rngs = trial_rngs(0, 0)
 meat = build_meat(cfg.meat, rngs["meat"])
 plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
 cls = DYNAMICS.get(backend)
-with threadpool_limits(int(sys.argv[5]) if len(sys.argv) > 5 else 1):
+with threadpool_limits(int(sys.argv[5])):
     t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); cold = time.perf_counter() - t0
     t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); warm = time.perf_counter() - t0
     t0 = time.perf_counter(); integrate(b, plan, meat); trial = time.perf_counter() - t0
@@ -54,27 +54,30 @@ def main() -> None:
     ap.add_argument("--nodes", type=int, nargs="+", default=[7, 9, 11, 16])
     ap.add_argument("--backend", nargs="+", default=["fem", "lattice"])
     ap.add_argument("--mode", nargs="+", default=["full", "reduced"])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1],
+                    help="BLAS/CHOLMOD thread counts to measure (threadpoolctl)")
     args = ap.parse_args()
     from stbphd_cli.dynamics.sparse import have_cholmod
 
     print(f"sparse Cholesky: {'CHOLMOD' if have_cholmod() else 'scipy splu (no CHOLMOD)'}\n")
-    print("| backend | mode | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial ms | peak MiB |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| backend | mode | threads | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial ms | peak MiB |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for be in args.backend:
         for mode in args.mode:
-            rows = []
-            for n in args.nodes:
-                with tempfile.TemporaryDirectory() as cache:
-                    out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode],
-                                         capture_output=True, text=True, check=True).stdout
-                r = json.loads(out.strip().splitlines()[-1])
-                rows.append(r)
-                print(f"| {be} | {mode} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | "
-                      f"{r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | {r['peak_mib']:.0f} |", flush=True)
-            e = np.log([r["elements"] for r in rows])
-            t = np.log([r["trial_s"] for r in rows])
-            slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
-            print(f"| {be} | {mode} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |", flush=True)
+            for th in args.threads:
+                rows = []
+                for n in args.nodes:
+                    with tempfile.TemporaryDirectory() as cache:
+                        out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode, str(th)],
+                                             capture_output=True, text=True, check=True).stdout
+                    r = json.loads(out.strip().splitlines()[-1])
+                    rows.append(r)
+                    print(f"| {be} | {mode} | {th} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | "
+                          f"{r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | {r['peak_mib']:.0f} |", flush=True)
+                e = np.log([r["elements"] for r in rows])
+                t = np.log([r["trial_s"] for r in rows])
+                slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
+                print(f"| {be} | {mode} | {th} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |", flush=True)
 
 
 if __name__ == "__main__":

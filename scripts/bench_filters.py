@@ -2,10 +2,10 @@
 against Stone Soup's GM-PHD measured in the same run.
 
 Prints a Markdown table: median filter time per step on a loss-free stream (of --repeats runs of the whole
-100-step stream; kernels warmed up first), without clutter and with 3 clutter points per
+100-step stream, timed round-robin across the filters; kernels warmed up first), without clutter and with 3 clutter points per
 scan. Targets (issue 4): ours <= 1/50 of Stone Soup's time without clutter, <= 1/20 with.
 
-    .venv/bin/python scripts/bench_filters.py [--repeats 5]
+    .venv/bin/python scripts/bench_filters.py [--repeats 7]
 Stone Soup comes from the test-only extra: pip install -e '.[crosscheck]'.
 """
 
@@ -42,18 +42,9 @@ def stream(clutter: float, name: str):
     return cfg, filt, model, meas, m0, P0
 
 
-def per_step_us(fn, n: int, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) / n * 1e6)
-    return statistics.median(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
     register_configs()
     try:
@@ -62,18 +53,29 @@ def main() -> None:
         stonesoup_gm_phd = None
     results: dict[str, dict[float, float]] = {}
     for clutter in (0.0, 3.0):
+        runs = {}
         for name in FILTERS.names():
             cfg, filt, model, meas, m0, P0 = stream(clutter, name)
             warm_up(cfg)
-            n = meas.available.size
-            results.setdefault(name, {})[clutter] = per_step_us(
-                lambda: run_filter(filt, model, meas, m0, P0), n, args.repeats)
+            runs[name] = (lambda f=filt, mo=model, me=meas, a=m0, b=P0: run_filter(f, mo, me, a, b), meas.available.size)
         if stonesoup_gm_phd is not None:
             cfg, filt, model, meas, m0, P0 = stream(clutter, "gm_phd")
-            run = lambda: stonesoup_gm_phd(model, meas, m0, P0, filt.p_detect, filt.kappa,  # noqa: E731
-                                           filt.merge_threshold, filt.max_components, filt.prune_threshold)
-            run()
-            results.setdefault("stonesoup_gm_phd", {})[clutter] = per_step_us(run, meas.available.size, args.repeats)
+            runs["stonesoup_gm_phd"] = (
+                lambda f=filt, mo=model, me=meas, a=m0, b=P0: stonesoup_gm_phd(
+                    mo, me, a, b, f.p_detect, f.kappa, f.merge_threshold, f.max_components, f.prune_threshold),
+                meas.available.size)
+        for fn, _ in runs.values():
+            fn()
+        # Round-robin: every filter (and Stone Soup) is timed once per round, so a change of
+        # the machine's load during the run hits all of them alike.
+        times: dict[str, list[float]] = {name: [] for name in runs}
+        for _ in range(args.repeats):
+            for name, (fn, n) in runs.items():
+                t0 = time.perf_counter()
+                fn()
+                times[name].append((time.perf_counter() - t0) / n * 1e6)
+        for name, ts in times.items():
+            results.setdefault(name, {})[clutter] = statistics.median(ts)
     ss = results.get("stonesoup_gm_phd")
     print(f"median time per step, us ({args.repeats} repeats of a 100-step stream)\n")
     print("| filter | no clutter | 3 clutter/scan | Stone Soup / ours, no clutter | with clutter |")

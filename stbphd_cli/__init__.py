@@ -1,8 +1,29 @@
 """stbphd: centre-of-gravity trajectory prediction for grasped soft meat cuts."""
 
+import hashlib
+import os
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 
 try:
     __version__ = version("stbphd")
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0.0.0+unknown"
+
+
+def _numba_cache_dir() -> str:
+    """numba's on-disk cache, one directory per state of the package's compiled sources.
+    numba re-checks only the file a cached function lives in, so a kernel whose callee in
+    another file changed (gm_phd.py calling gaussian.py) would otherwise run stale code."""
+    src = Path(__file__).parent
+    h = hashlib.sha256()
+    for f in sorted(src.rglob("*.py")):
+        text = f.read_bytes()
+        if b"njit" in text:
+            h.update(f.relative_to(src).as_posix().encode() + b"\0" + text)
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "stbphd" / "numba"
+    return str(base / h.hexdigest()[:16])
+
+
+# Set before numba is first imported (it reads the variable once); a user's own setting wins.
+os.environ.setdefault("NUMBA_CACHE_DIR", _numba_cache_dir())

@@ -34,6 +34,61 @@ class GaussianMixture:
         return int(self.weights.shape[0])
 
 
+# Small dense products as loops: numba's `@` calls BLAS, whose per-call overhead is larger
+# than the arithmetic of a 3x3 or 6x6 product (measured: ~0.5 us a call against ~0.05 us).
+@njit(cache=True)
+def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A @ B for A (n, k), B (k, p)."""
+    n, k, p = A.shape[0], A.shape[1], B.shape[1]
+    out = np.zeros((n, p))
+    for i in range(n):
+        for l in range(k):
+            a = A[i, l]
+            for j in range(p):
+                out[i, j] += a * B[l, j]
+    return out
+
+
+@njit(cache=True)
+def mm_t(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A @ B.T for A (n, k), B (p, k)."""
+    n, k, p = A.shape[0], A.shape[1], B.shape[0]
+    out = np.empty((n, p))
+    for i in range(n):
+        for j in range(p):
+            acc = 0.0
+            for l in range(k):
+                acc += A[i, l] * B[j, l]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A @ x for A (n, k), x (k,)."""
+    n, k = A.shape
+    out = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for l in range(k):
+            acc += A[i, l] * x[l]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def quad(x: np.ndarray, A: np.ndarray) -> float:
+    """x^T A x for x (n,), A (n, n)."""
+    n = x.shape[0]
+    acc = 0.0
+    for i in range(n):
+        row = 0.0
+        for j in range(n):
+            row += A[i, j] * x[j]
+        acc += x[i] * row
+    return acc
+
+
 @njit(cache=True)
 def _chol(A: np.ndarray) -> np.ndarray:
     """Lower Cholesky factor L (A = L L^T) of a small SPD matrix. Hand-written: LAPACK's
@@ -74,7 +129,7 @@ def spd_inv(A: np.ndarray) -> tuple[np.ndarray, float]:
     """A^-1 and ln det A of a small SPD matrix, via A = L L^T: A^-1 = L^-T L^-1."""
     L = _chol(A)
     Li = _tril_inv(L)
-    inv = Li.T @ Li
+    inv = mm(Li.T, Li)
     return 0.5 * (inv + inv.T), 2.0 * np.sum(np.log(np.diag(L)))
 
 
@@ -93,17 +148,23 @@ def kf_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
     """Kalman prediction with a control term, per component j:
 
     m_j' = F m_j + B u
-    P_j' = F P_j F^T + Q
+    P_j' = F P_j F^T + Q      (upper triangle computed and mirrored: exactly symmetric)
     m (J, n), P (J, n, n), F (n, n), Q (n, n), Bu (n,).
     """
     J, n = m.shape
     m_pred = np.empty_like(m)
     P_pred = np.empty_like(P)
     for j in range(J):
-        m_pred[j] = F @ m[j] + Bu
-        FP = F @ P[j]
-        P_pred[j] = FP @ F.T + Q
-    return m_pred, symmetrize(P_pred)
+        m_pred[j] = mv(F, m[j]) + Bu
+        FP = mm(F, P[j])
+        for a in range(n):
+            for c in range(a, n):
+                acc = Q[a, c]
+                for l in range(n):
+                    acc += FP[a, l] * F[c, l]
+                P_pred[j, a, c] = acc
+                P_pred[j, c, a] = acc
+    return m_pred, P_pred
 
 
 @njit(cache=True)
@@ -111,15 +172,27 @@ def joseph(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.nda
     """Joseph-form covariance update, valid for any gain K_j (Bucy & Joseph 1968):
 
     P_j+ = (I - K_j H) P_j (I - K_j H)^T + K_j R K_j^T
-    P (J, n, n), K (J, n, d), H (d, n), R (d, d).
+    P (J, n, n), K (J, n, d), H (d, n), R (d, d). The upper triangle is computed and
+    mirrored, so the result is exactly symmetric.
     """
-    J, n = P.shape[0], P.shape[1]
+    J, n, d = P.shape[0], P.shape[1], H.shape[0]
     out = np.empty_like(P)
-    eye = np.eye(n)
     for j in range(J):
-        A = eye - K[j] @ H
-        out[j] = A @ P[j] @ A.T + K[j] @ R @ K[j].T
-    return symmetrize(out)
+        A = -mm(K[j], H)
+        for a in range(n):
+            A[a, a] += 1.0
+        AP = mm(A, P[j])
+        KR = mm(K[j], R)
+        for a in range(n):
+            for c in range(a, n):
+                acc = 0.0
+                for l in range(n):
+                    acc += AP[a, l] * A[c, l]
+                for l in range(d):
+                    acc += KR[a, l] * K[j, c, l]
+                out[j, a, c] = acc
+                out[j, c, a] = acc
+    return out
 
 
 @njit(cache=True)
@@ -131,13 +204,13 @@ def _update_terms(m, P, H, R):
     log_det = np.empty(J)
     K = np.empty((J, m.shape[1], d))
     for j in range(J):
-        z_pred[j] = H @ m[j]
-        PHt = P[j] @ H.T
-        Sj = H @ PHt + R
+        z_pred[j] = mv(H, m[j])
+        PHt = mm_t(P[j], H)
+        Sj = mm(H, PHt) + R
         Sj = 0.5 * (Sj + Sj.T)
         S[j] = Sj
         S_inv[j], log_det[j] = spd_inv(Sj)
-        K[j] = PHt @ S_inv[j]
+        K[j] = mm(PHt, S_inv[j])
     return z_pred, S, S_inv, log_det, K
 
 
@@ -174,7 +247,7 @@ def updated_means(m: np.ndarray, K: np.ndarray, z_pred: np.ndarray, Z: np.ndarra
     out = np.empty((M, J, n))
     for i in range(M):
         for j in range(J):
-            out[i, j] = m[j] + K[j] @ (Z[i] - z_pred[j])
+            out[i, j] = m[j] + mv(K[j], Z[i] - z_pred[j])
     return out
 
 
@@ -192,7 +265,7 @@ def _log_likelihoods(Z, z_pred, S_inv, log_det_S):
     for i in range(M):
         for j in range(J):
             y = Z[i] - z_pred[j]
-            out[i, j] = -0.5 * (y @ S_inv[j] @ y + log_det_S[j] + d * LOG_2PI)
+            out[i, j] = -0.5 * (quad(y, S_inv[j]) + log_det_S[j] + d * LOG_2PI)
     return out
 
 
@@ -212,53 +285,78 @@ def gaussian_kl(m0: np.ndarray, P0: np.ndarray, m1: np.ndarray, P1: np.ndarray) 
     L1 = _chol(P1)
     L0 = _chol(P0)
     L1i = _tril_inv(L1)
-    A = L1i @ L0  # tr(P1^-1 P0) = |L1^-1 L0|_F^2
-    y = L1i @ (m1 - m0)
+    A = mm(L1i, L0)  # tr(P1^-1 P0) = |L1^-1 L0|_F^2
+    y = mv(L1i, m1 - m0)
     logdet = 2.0 * (np.sum(np.log(np.diag(L1))) - np.sum(np.log(np.diag(L0))))
     return 0.5 * (np.sum(A * A) + y @ y - k + logdet)
 
 
 @njit(cache=True)
+def mahalanobis2_chol(L: np.ndarray, x: np.ndarray) -> float:
+    """x^T P^-1 x for P = L L^T: |L^-1 x|^2 by forward substitution (no inverse formed)."""
+    n = x.shape[0]
+    y = np.empty(n)
+    acc = 0.0
+    for i in range(n):
+        r = x[i]
+        for k in range(i):
+            r -= L[i, k] * y[k]
+        y[i] = r / L[i, i]
+        acc += y[i] * y[i]
+    return acc
+
+
+@njit(cache=True)
 def _merge(w, m, P, prune, merge, cap):
-    keep = np.flatnonzero(w >= prune)
-    w, m, P = w[keep], m[keep], P[keep]
     J, n = m.shape
-    P_inv = np.empty_like(P)
+    remaining = w >= prune
+    L = np.empty_like(P)
     for j in range(J):
-        P_inv[j] = spd_inv(P[j])[0]
-    remaining = np.ones(J, dtype=np.bool_)
+        if remaining[j]:
+            L[j] = _chol(P[j])
     out_w = np.empty(J)
-    out_m = np.empty((J, n))
-    out_P = np.empty((J, n, n))
+    out_m = np.zeros((J, n))
+    out_P = np.zeros((J, n, n))
+    group = np.zeros(J, dtype=np.bool_)
+    dm = np.empty(n)
     k = 0
-    while remaining.any():
+    while True:
         best, jbest = -1.0, -1
         for j in range(J):
             if remaining[j] and w[j] > best:
                 best, jbest = w[j], j
+        if jbest < 0:
+            break
         w_sum = 0.0
-        m_new = np.zeros(n)
-        group = np.zeros(J, dtype=np.bool_)
         for i in range(J):
+            group[i] = False
             if remaining[i]:
-                dm = m[i] - m[jbest]
-                if dm @ P_inv[i] @ dm <= merge:
+                for a in range(n):
+                    dm[a] = m[i, a] - m[jbest, a]
+                if mahalanobis2_chol(L[i], dm) <= merge:
                     group[i] = True
                     w_sum += w[i]
-                    m_new += w[i] * m[i]
-        m_new /= w_sum
-        P_new = np.zeros((n, n))
+                    for a in range(n):
+                        out_m[k, a] += w[i] * m[i, a]
+        for a in range(n):
+            out_m[k, a] /= w_sum
         for i in range(J):
             if group[i]:
-                dm = m[i] - m_new
-                P_new += w[i] * (P[i] + np.outer(dm, dm))
                 remaining[i] = False
+                for a in range(n):
+                    dm[a] = m[i, a] - out_m[k, a]
+                for a in range(n):
+                    for c in range(n):
+                        out_P[k, a, c] += w[i] * (P[i, a, c] + dm[a] * dm[c])
         out_w[k] = w_sum
-        out_m[k] = m_new
-        out_P[k] = P_new / w_sum
+        for a in range(n):
+            for c in range(a, n):
+                v = 0.5 * (out_P[k, a, c] + out_P[k, c, a]) / w_sum
+                out_P[k, a, c] = v
+                out_P[k, c, a] = v
         k += 1
     order = np.argsort(-out_w[:k])[:cap]
-    return out_w[order], out_m[order], symmetrize(out_P[order])
+    return out_w[order], out_m[order], out_P[order]
 
 
 def prune_merge_cap(gm: GaussianMixture, prune: float, merge: float, cap: int) -> GaussianMixture:

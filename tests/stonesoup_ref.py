@@ -39,9 +39,26 @@ class FixedLinear(LinearGaussianTransitionModel):
         return CovarianceMatrix(self.Q)
 
 
-def stonesoup_gm_phd(model, meas, m0, P0, p_d, kappa, merge, cap, prune):
+class UncappedReducer(GaussianMixtureReducer):
+    """Stone Soup's reducer with the merge of Vo & Ma (2006, Table II): Stone Soup's
+    merge_components caps a merged weight at 1 (`if weight_sum > 1: weight_sum = 1`), a
+    heuristic of its own that changes the next step's missed-detection weight (the whole
+    2.5e-6 m difference of the stream cross-check comes from it; measured)."""
+
+    def merge_components(self, component_1, component_2):
+        w = component_1.weight + component_2.weight
+        w1, w2 = component_1.weight / w, component_2.weight / w
+        d = component_1.mean - component_2.mean
+        return TaggedWeightedGaussianState(
+            state_vector=component_1.mean * w1 + component_2.mean * w2,
+            covar=component_1.covar * w1 + component_2.covar * w2 + d * d.T * w1 * w2,
+            weight=w, tag=component_1.tag, timestamp=component_1.timestamp)
+
+
+def stonesoup_gm_phd(model, meas, m0, P0, p_d, kappa, merge, cap, prune, cap_weights=True):
     """Stone Soup GM-PHD over a loss-free stream; the heaviest component's position per step
-    (NaN when its weight is <= 0.5), as our extraction does."""
+    (NaN when its weight is <= 0.5), as our extraction does. cap_weights=False: Stone Soup's
+    filter with the uncapped Vo & Ma merge (UncappedReducer)."""
     t0 = datetime.datetime(2026, 1, 1)
     dt = datetime.timedelta(seconds=model.tau)
     predictor = KalmanPredictor(FixedLinear(F=model.F, Q=model.Q),
@@ -53,7 +70,7 @@ def stonesoup_gm_phd(model, meas, m0, P0, p_d, kappa, merge, cap, prune):
         DistanceHypothesiser(predictor, updater, measure=Mahalanobis(), missed_distance=1e9),
         order_by_detection=True)
     phd = PHDUpdater(updater, clutter_spatial_density=kappa, prob_detection=p_d, prob_survival=1.0)
-    reducer = GaussianMixtureReducer(prune_threshold=prune, merge_threshold=merge,
+    reducer = (GaussianMixtureReducer if cap_weights else UncappedReducer)(prune_threshold=prune, merge_threshold=merge,
                                      max_number_components=cap)
     comps = [TaggedWeightedGaussianState(StateVector(m0), CovarianceMatrix(P0), weight=1.0, tag="t",
                                          timestamp=t0)]

@@ -26,3 +26,8 @@ def test_reduced_body_with_a_tilting_controller_is_refused(make_cfg):
 def test_out_of_range_values_are_named(make_cfg, override, key):
     errors = validate(make_cfg(override))
     assert errors and errors[0].startswith(f"{key}=")
+
+
+def test_unknown_reduced_basis_is_refused(make_cfg):
+    errors = validate(make_cfg("dynamics=fem", "dynamics.basis=lanczos"))
+    assert errors and errors[0].startswith("dynamics.basis='lanczos'") and "ritz or eigen" in errors[0]

@@ -164,6 +164,37 @@ def test_reduced_model_agrees_with_the_full_solve(make_cfg):
     assert np.abs(red.torque - full.torque).max() < 1e-3 * M * 9.81 * 0.1
 
 
+def test_ritz_vector_basis_equals_the_eigenvector_basis(make_cfg):
+    """The default reference basis (load-dependent Ritz vectors, a few block solves) gives
+    the trajectory of the exact lowest modes (shift-invert Lanczos): measured at 9^3, CoG
+    within 7e-12 m and claw force within 2e-5 N; the lowest frequencies agree to 0.1 %."""
+    ov = ("dynamics.mode=reduced", "dynamics.cache_dir=null")
+    b_eig, eig, _ = fem_truth(make_cfg, *ov, "dynamics.basis=eigen")
+    b_rtz, rtz, _ = fem_truth(make_cfg, *ov, "dynamics.basis=ritz")
+    assert np.abs(rtz.cog - eig.cog).max() < 1e-9
+    assert np.abs(rtz.force - eig.force).max() < 1e-3
+    np.testing.assert_allclose(b_rtz.reduced.omega[:6], b_eig.reduced.omega[:6], rtol=1e-3)
+
+
+def test_ritz_vectors_are_mass_orthonormal_and_span_the_static_response():
+    import scipy.sparse as sp
+
+    from stbphd_cli.dynamics.reduced import ritz_vectors
+    from stbphd_cli.dynamics.sparse import factorize
+
+    rng = np.random.default_rng(0)
+    A = sp.random(200, 200, density=0.05, random_state=2)
+    K = (A @ A.T + sp.eye(200)).tocsc()
+    m = rng.uniform(0.5, 2.0, 200)
+    G = rng.normal(size=(200, 4))
+    V = ritz_vectors(factorize(K, prefer_cholmod=False), m, G, 12)
+    assert V.shape == (200, 12)
+    np.testing.assert_allclose(V.T @ (m[:, None] * V), np.eye(12), atol=1e-10)
+    x = sp.linalg.spsolve(K, G)  # K^-1 G lies in the first block
+    coef = V.T @ (m[:, None] * x)
+    np.testing.assert_allclose(V @ coef, x, atol=1e-10 * np.abs(x).max())
+
+
 def test_reduced_mode_refuses_a_tilting_gripper(make_cfg):
     backend, truth, plan = fem_truth(make_cfg, "dynamics.mode=reduced")
     s = backend.init(plan)

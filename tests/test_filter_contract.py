@@ -51,6 +51,26 @@ def test_contract(make_cfg, name):
             assert (np.asarray(w) >= 0).all()
 
 
+@pytest.mark.parametrize("ov", [("loss=0.2", "sensor.clutter_rate=1.0"),
+                                ("loss=0.5", "filter.kl_threshold=0", "filter.reference=one_step")])
+@pytest.mark.parametrize("name", [n for n in ALL if hasattr(FILTERS.get(n), "run")])
+def test_compiled_stream_loop_equals_stepping(make_cfg, name, ov):
+    """A filter's compiled whole-stream `run` (what run_filter uses) gives bit for bit the
+    outputs of its Python `step` (what the closed loop uses): both call one kernel."""
+    ov = [o for o in ov if name == "stb_phd" or not o.startswith("filter.")]
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, *ov)
+    fast = run_filter(filt, model, meas, m0, P0)
+    u = control_input(meas.force, model.mass)
+    s = filt.init(m0, P0)
+    for k in range(meas.available.size):
+        s, out = filt.step(s, u[k] if meas.available[k] else None, meas.observations(k))
+        np.testing.assert_array_equal(fast.est[k, : fast.n_est[k]], out.est)
+        np.testing.assert_array_equal(fast.est_cov[k], out.est_cov)
+        np.testing.assert_array_equal([fast.kl[k], fast.compensated[k]], [out.kl, out.compensated])
+        np.testing.assert_array_equal(fast.ref[k], out.ref)
+    assert np.isnan(fast.est[fast.n_est == 0]).all()
+
+
 def weights_of(state):
     """Every array of weights / existence probabilities a filter state holds."""
     for name in ("gm", "phd"):

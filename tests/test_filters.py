@@ -9,7 +9,6 @@ from hypothesis import strategies as st
 
 from stbphd_cli.filters.base import run_filter
 from stbphd_cli.filters.stb_phd import compensation_covariance
-from stbphd_cli.gaussian import GaussianMixture
 from stbphd_cli.scenario import control_input, sense, simulate, trial_rngs
 from stbphd_cli.trial import build_filter, prior, run_trial
 
@@ -96,10 +95,10 @@ def test_correction_by_hand():
     R_t = np.diag([0.5, 0.4, 0.3])
     g = 0.3
     K = g * P @ H.T @ np.linalg.inv(g * H @ P @ H.T + (1 - g) * R_t)
-    out = compensate(GaussianMixture(np.ones(1), m[None], P[None]), r, R_t, H, g)
-    np.testing.assert_allclose(out.means[0], m + K @ (r - H @ m), atol=1e-12)
+    means, covs = compensate(m[None], P[None], r, R_t, H, g)
+    np.testing.assert_allclose(means[0], m + K @ (r - H @ m), atol=1e-12)
     I_KH = np.eye(6) - K @ H
-    np.testing.assert_allclose(out.covs[0], I_KH @ P @ I_KH.T + K @ R_t @ K.T, atol=1e-12)
+    np.testing.assert_allclose(covs[0], I_KH @ P @ I_KH.T + K @ R_t @ K.T, atol=1e-12)
 
 
 def assert_spd(P):

@@ -19,14 +19,14 @@ from stbphd_cli.scenario import sense, simulate, trial_rngs  # noqa: E402
 from stbphd_cli.trial import build_filter, prior  # noqa: E402
 
 
+@pytest.mark.parametrize("cap_weights, tol", [(False, 1e-6), (True, 1e-5)])
 @pytest.mark.parametrize("clutter", [0.0, 2.0])
-def test_gm_phd_matches_stone_soup(make_cfg, clutter):
-    """Same estimates, same steps without an estimate, positions within 1e-5 m. Measured:
-    the largest difference is ~2.5e-6 m; it enters at steps where one library merges the
-    light missed-detection component into the detected one and the other keeps it apart
-    (Stone Soup merges sequentially against the running merged component, caps merged weights
-    at 1 and floors zero weights at eps; we follow Vo & Ma's Table II)."""
-    tol = 1e-5
+def test_gm_phd_matches_stone_soup(make_cfg, clutter, cap_weights, tol):
+    """Same estimates, same steps without an estimate. With Stone Soup's predictor, updater
+    and reducer but the merge of Vo & Ma's Table II (no weight cap): positions within 1e-6 m
+    (measured 2e-16 m without clutter, 6e-10 m with). Stone Soup's stock reducer caps a
+    merged weight at 1, which shifts the next step's missed-detection weight from
+    (1 - p_D) / p_D to (1 - p_D): within 1e-5 m (measured 2.5e-6 m)."""
     cfg = make_cfg("filter=gm_phd", "loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}")
     rngs = trial_rngs(0, 0)
     truth = simulate(cfg, rngs)
@@ -35,7 +35,7 @@ def test_gm_phd_matches_stone_soup(make_cfg, clutter):
     m0, P0 = prior(cfg, truth, rngs["filter"])
     ours = run_filter(filt, model, meas, m0, P0).est[:, 0]
     theirs = stonesoup_gm_phd(model, meas, m0, P0, filt.p_detect, filt.kappa, filt.merge_threshold,
-                              filt.max_components, filt.prune_threshold)
+                              filt.max_components, filt.prune_threshold, cap_weights)
     np.testing.assert_array_equal(np.isnan(ours), np.isnan(theirs))
     np.testing.assert_allclose(ours, theirs, atol=tol)
 

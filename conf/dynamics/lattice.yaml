@@ -8,6 +8,7 @@ defaults:
 name: lattice
 mode: full
 modes: 10
+basis: ritz               # reduced model's reference basis: ritz (2 x modes load-dependent Ritz vectors, fast) or eigen (exact modes, Lanczos)
 nodes: 9                  # per side of the bounding box; the paper's body: 31
 element_size_cm: null     # or a fixed voxel size: the element count then grows with volume
 claw_radius_cm: 3.0

@@ -57,6 +57,7 @@ class FemParams:
     cache_dir: Optional[str] = "outputs/cache"  # assembled stiffness, reused across trials; null: off
     mode: str = "full"  # full: implicit solve of every dof; reduced: modes + static correction
     modes: int = 10  # fixed-claw modes kept in the reduced model (the static correction covers the rest)
+    basis: str = "ritz"  # reference basis: ritz (2 x modes load-dependent Ritz vectors) or eigen (exact modes)
 
 
 @dataclass(frozen=True)
@@ -176,6 +177,7 @@ class Fem:
         ("damping_ratio", lambda v: v >= 0, ">= 0"),
         ("mode", lambda v: v in ("full", "reduced"), "full or reduced"),
         ("modes", lambda v: v >= 1, ">= 1"),
+        ("basis", lambda v: v in ("ritz", "eigen"), "ritz or eigen"),
     ]
 
     meat: MeatCut
@@ -239,15 +241,19 @@ class Fem:
         key = (params.name, int(params.nodes), params.element_size_cm, shape_key(meat),
                tuple(np.round(meat.dims, 12)), meat.E, meat.nu,
                tuple(np.round(meat.claws - meat.centre0, 9).ravel()), float(params.claw_radius_cm),
-               float(params.claw_stiffness_n_m), int(params.modes))
+               float(params.claw_stiffness_n_m))
         if key not in _FACTORS:
             _FACTORS.clear()  # one body at a time: a 31^3 factor is ~2 GiB
             _FACTORS[key] = factorize(body.KKc)
         solve = _FACTORS[key]
+        key += (int(params.modes), params.basis)
+        uniform = np.full(body.X.shape[0], meat.mass / body.X.shape[0])
         m_uniform = np.full_like(body.m_dof, meat.mass / body.X.shape[0])
 
         def build():
-            return {"Phi": rd.reference_modes(body.KKc, solve, m_uniform, int(params.modes))}
+            if params.basis == "eigen":
+                return {"Phi": rd.reference_modes(body.KKc, solve, m_uniform, int(params.modes))}
+            return {"Phi": rd.ritz_vectors(solve, m_uniform, rd.load_vectors(body, uniform), 2 * int(params.modes))}
 
         if params.cache_dir:
             from pathlib import Path

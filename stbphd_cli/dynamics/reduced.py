@@ -7,8 +7,11 @@ and K u_r = 0 give
     M w'' + C w' + (K + K_c) w = f_g - M u_r'' = G c(t),   G = [f_g, M e_x, M e_y, M e_z],
     c = [1, -a_x, -a_y, -a_z]   (a the gripper's acceleration, held over a step).
 w = Phi q + S c: Phi the m lowest mass-normalised modes of (K + K_c) phi = omega^2 M phi
-(shift-invert eigsh once per mesh/material/claws, cached; a trial's own density field
-enters by a Rayleigh-Ritz update in that basis plus the static responses K^-1 G), each
+in a reference basis computed once per mesh/material/claws and cached (`basis: ritz`, the
+default: load-dependent Ritz vectors, Wilson, Yuan & Dickens 1982, a block Krylov space
+K^-1 (M K^-1)^j G -- a few block solves; `basis: eigen`: the exact lowest eigenvectors by
+shift-invert Lanczos, ~60 single solves); a trial's own density field
+enters by a Rayleigh-Ritz update in that basis plus the static responses K^-1 G; each
 q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = phi_i^T G c integrated
 exactly for a step-wise constant c (matrix exponential), zeta_i = beta omega_i / 2 (the
 stiffness-proportional damping projected on the modes, with K + K_c for K); the static
@@ -47,12 +50,13 @@ class Reduced:
     cog0: np.ndarray  # (3,) undeformed CoG at grasp
 
 
-def load_vectors(body) -> np.ndarray:
-    """G = [f_g, M e_x, M e_y, M e_z] (3N, 4)."""
+def load_vectors(body, mass: np.ndarray | None = None) -> np.ndarray:
+    """G = [f_g, M e_x, M e_y, M e_z] (3N, 4) for the body's nodal masses (N,) or `mass`."""
+    mass = body.mass if mass is None else mass
     G = np.zeros((body.KKc.shape[0], 4))
     for d in range(3):
-        G[body.dofs[d], 0] = body.mass * GRAVITY[d]
-        G[body.dofs[d], 1 + d] = body.mass
+        G[body.dofs[d], 0] = mass * GRAVITY[d]
+        G[body.dofs[d], 1 + d] = mass
     return G
 
 
@@ -65,6 +69,28 @@ def reference_modes(KK: sp.spmatrix, solve, m_dof: np.ndarray, n_modes: int) -> 
     _, Phi = eigsh(KK, k=min(n_modes, n - 2), M=sp.diags(m_dof).tocsc(), sigma=0.0, which="LM",
                    OPinv=OPinv, tol=1e-8)
     return Phi
+
+
+def ritz_vectors(solve, m_dof: np.ndarray, G: np.ndarray, n_vectors: int) -> np.ndarray:
+    """Load-dependent Ritz vectors (Wilson, Yuan & Dickens 1982, Earthq. Eng. Struct. Dyn.
+    10:813): X_1 = (K + K_c)^-1 G, X_(j+1) = (K + K_c)^-1 M X_j, each block M-orthogonalised
+    against all before (twice: classical Gram-Schmidt loses orthogonality in one pass) and
+    M-orthonormalised within itself, dropping directions that are numerically dependent.
+    The space holds exactly the response to the loads G c(t) at low frequency, which is all
+    the reduced model is driven by; it costs ceil(n / 4) block solves where Lanczos needs
+    ~6 n single solves. Returns (3N, <= n_vectors)."""
+    V = np.empty((G.shape[0], 0))
+    X = solve(G)
+    while V.shape[1] < n_vectors:
+        for _ in range(2):
+            X = X - V @ (V.T @ (m_dof[:, None] * X))
+        w, U = eigh(X.T @ (m_dof[:, None] * X))
+        keep = w > 1e-10 * w.max()
+        if not keep.any():
+            break
+        V = np.hstack([V, X @ (U[:, keep] / np.sqrt(w[keep]))])
+        X = solve(m_dof[:, None] * V[:, -int(keep.sum()):])
+    return V[:, :n_vectors]
 
 
 def ritz(KK: sp.spmatrix, m_dof: np.ndarray, V: np.ndarray, n_modes: int) -> tuple[np.ndarray, np.ndarray]:

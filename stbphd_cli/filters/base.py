@@ -77,19 +77,31 @@ def check_stream(meas: Measurements) -> None:
         raise ValueError(f"measurements.force is not finite at available step {k + 1}")
     if (meas.n_obs < 0).any() or (meas.n_obs > meas.obs.shape[1]).any():
         raise ValueError("measurements.n_obs out of range of measurements.obs")
-    for k in np.flatnonzero(meas.n_obs):
-        if not np.isfinite(meas.obs[k, : meas.n_obs[k]]).all():
-            raise ValueError(f"measurements.obs is not finite at step {k + 1}")
+    real = np.arange(meas.obs.shape[1])[None, :] < meas.n_obs[:, None]  # (n, M): not padding
+    bad = real & ~np.isfinite(meas.obs).all(axis=2)
+    if bad.any():
+        raise ValueError(f"measurements.obs is not finite at step {int(np.flatnonzero(bad.any(axis=1))[0]) + 1}")
 
 
 def run_filter(filt: Filter, model: LinearModel, meas: Measurements, m0: np.ndarray,
                P0: np.ndarray, rng: np.random.Generator | None = None) -> Trace:
-    """Drive `filt` over the stream; time only the filter's own work."""
+    """Drive `filt` over the stream; time only the filter's own work. A filter with a
+    compiled whole-stream loop (`run`, over the same kernel as its `step`) is handed the
+    arrays at once; the others are stepped from Python."""
     check_stream(meas)
     n = meas.available.shape[0]
     u_all = control_input(meas.force, model.mass)
-    outs: list[StepOutput] = []
     clock = time.perf_counter
+    if hasattr(filt, "run"):
+        t0 = clock()
+        out = filt.run(u_all, meas.available, meas.obs, meas.n_obs.astype(np.int64), m0, P0)
+        seconds = clock() - t0
+        kmax = max(1, int(out["n_est"].max(initial=0)))
+        return Trace(est=out["est"][:, :kmax], n_est=out["n_est"], est_cov=out["est_cov"],
+                     kl=out.get("kl", np.full(n, np.nan)),
+                     compensated=out.get("compensated", np.zeros(n, dtype=bool)),
+                     ref=out.get("ref", np.full((n, 3), np.nan)), seconds=seconds)
+    outs: list[StepOutput] = []
     t0 = clock()
     state = filt.init(m0, P0, rng)
     for k in range(n):

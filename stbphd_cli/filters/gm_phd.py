@@ -19,9 +19,11 @@ predicted covariance (Algorithm 1, line 12) and the prediction is carried forwar
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import ClassVar, List
 
 import numpy as np
+from numba import njit
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
 from stbphd_cli.filters.model import LinearModel
@@ -68,7 +70,7 @@ GMPHD_CHECKS: list = [
 ]
 
 
-NO_BIRTH = (np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
+NO_U = np.zeros(3)  # the control argument of a lost step (unused: the last one is held)
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,63 @@ TRACK_PRUNE_CHECK = ("track_prune", lambda v: 0 <= v < 1, "in [0, 1)")
 
 def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
     return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
+
+
+@njit(cache=True)
+def prediction_terms(w, m, last_u, anchor, u, have_u, k):
+    """(Q, B u, birth (w_b, m_b, P_b), held control, anchor) of one step; `k` the kernel
+    constants (GmPhd.kernel). A lost step (have_u False) holds the last control and adds
+    Q_missing; while the total weight is below the extraction threshold a re-acquisition
+    birth N(anchor, P_b) is added at the last belief (the heaviest component: the mixture
+    is kept sorted heaviest first)."""
+    F, B, Q, Q_lost, H, R, P_b, p_s, p_d, kappa, w_b, prune, merge, extract, cap = k
+    u_eff = u.copy() if have_u else last_u
+    anchor = m[0].copy() if w.shape[0] else anchor
+    if w_b > 0 and w.sum() < extract:
+        birth = (np.full(1, w_b), anchor.reshape(1, -1).copy(), P_b.reshape(1, 6, 6).copy())
+    else:
+        birth = (np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
+    return (Q if have_u else Q_lost), B @ u_eff, birth, u_eff, anchor
+
+
+@njit(cache=True)
+def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k):
+    """One GM-PHD recursion with the step's bookkeeping, compiled: prediction_terms, then
+    gm_phd_cycle (predict, update if the F/T sample arrived, prune/merge/cap).
+    Returns (w, m, P, held control, anchor)."""
+    F, B, Q, Q_lost, H, R, P_b, p_s, p_d, kappa, w_b, prune, merge, extract, cap = k
+    Qk, Bu, birth, u_eff, anchor = prediction_terms(w, m, last_u, anchor, u, have_u, k)
+    w, m, P = gm_phd_cycle(w, m, P, F, Qk, Bu, p_s, birth[0], birth[1], birth[2], Z, H, R, p_d,
+                           kappa, prune, merge, cap, have_u)
+    return w, m, P, u_eff, anchor
+
+
+@njit(cache=True)
+def write_estimate(k, w, m, P, extract, est, n_est, est_cov):
+    """Row k of the stream outputs: components with w > extract (heaviest first) and the
+    position covariance of the heaviest (left NaN if none)."""
+    n = 0
+    for j in range(w.shape[0]):
+        if w[j] > extract and n < est.shape[1]:
+            est[k, n] = m[j, :3]
+            n += 1
+    n_est[k] = n
+    if n:
+        est_cov[k] = P[0, :3, :3]
+
+
+def stream_outputs(n: int, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """NaN-filled est (n, cap, 3), n_est (n,), est_cov (n, 3, 3) for a compiled stream loop."""
+    return np.full((n, cap, 3), np.nan), np.zeros(n, dtype=np.int64), np.full((n, 3, 3), np.nan)
+
+
+@njit(cache=True)
+def _phd_stream(w, m, P, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
+    last_u, anchor = np.zeros(3), m[0].copy()
+    for t in range(avail.shape[0]):
+        Z = obs[t, :n_obs[t]].copy()
+        w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k)
+        write_estimate(t, w, m, P, k[13], est, n_est, est_cov)
 
 
 @FILTERS.register("gm_phd")
@@ -131,6 +190,14 @@ class GmPhd:
             extract_threshold=float(p.extract_threshold),
         )
 
+    @cached_property
+    def kernel(self) -> tuple:
+        """The constants of the compiled kernels, in the order prediction_terms unpacks."""
+        mdl = self.model
+        return (mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, self.birth_cov, self.p_survival,
+                self.p_detect, self.kappa, self.birth_weight, self.prune_threshold,
+                self.merge_threshold, self.extract_threshold, self.max_components)
+
     # --- the recursion -------------------------------------------------------------------
 
     def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> PhdState:
@@ -138,36 +205,21 @@ class GmPhd:
         # Before the first F/T sample the best control guess is "held against gravity": u = 0.
         return PhdState(gm, np.zeros(3), m0.copy())
 
-    def prediction_terms(self, s: PhdState, u: np.ndarray | None):
-        """(Q, B u, birth arrays, held control, anchor) of a step. u = None: a lost step, so
-        hold the last control and inflate by Q_missing; re-acquisition birth if the track is
-        lost."""
-        gm, mdl = s.gm, self.model
-        lost = u is None
-        u_eff = s.last_u if lost else u
-        # The mixture is kept sorted heaviest first (reduce), so row 0 is the last belief.
-        anchor = gm.means[0] if gm.size else s.anchor
-        if self.birth_weight > 0 and gm.weights.sum() < self.extract_threshold:
-            birth = (np.array([self.birth_weight]), anchor[None, :].copy(), self.birth_cov[None])
-        else:
-            birth = NO_BIRTH
-        return (self.Q_lost if lost else mdl.Q), mdl.B @ u_eff, birth, u_eff, anchor
-
     def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
         """Surviving components moved by the model with control u (birth as above)."""
-        Q, Bu, birth, u_eff, anchor = self.prediction_terms(s, u)
-        gm = GaussianMixture(*gm_phd_predict(s.gm.weights, s.gm.means, s.gm.covs, self.model.F, Q,
+        gm = s.gm
+        Q, Bu, birth, u_eff, anchor = prediction_terms(gm.weights, gm.means, s.last_u, s.anchor,
+                                                       NO_U if u is None else u, u is not None, self.kernel)
+        gm = GaussianMixture(*gm_phd_predict(gm.weights, gm.means, gm.covs, self.model.F, Q,
                                              Bu, self.p_survival, *birth))
         return PhdState(gm, u_eff, anchor)
 
     def cycle(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> PhdState:
         """predict, update (if the F/T sample arrived) and reduce, in one compiled call."""
-        Q, Bu, birth, u_eff, anchor = self.prediction_terms(s, u)
-        mdl, gm = self.model, s.gm
-        out = gm_phd_cycle(gm.weights, gm.means, gm.covs, mdl.F, Q, Bu, self.p_survival, *birth,
-                           Z, mdl.H, mdl.R, self.p_detect, self.kappa, self.prune_threshold,
-                           self.merge_threshold, self.max_components, u is not None)
-        return PhdState(GaussianMixture(*out), u_eff, anchor)
+        gm = s.gm
+        w, m, P, u_eff, anchor = phd_step(gm.weights, gm.means, gm.covs, s.last_u, s.anchor,
+                                          NO_U if u is None else u, u is not None, Z, self.kernel)
+        return PhdState(GaussianMixture(w, m, P), u_eff, anchor)
 
     def update(self, s: PhdState, Z: np.ndarray, R: np.ndarray | None = None) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3) under observation
@@ -193,3 +245,12 @@ class GmPhd:
         s = self.cycle(s, u, Z)
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)
+
+    def run(self, u_all: np.ndarray, avail: np.ndarray, obs: np.ndarray, n_obs: np.ndarray,
+            m0: np.ndarray, P0: np.ndarray) -> dict:
+        """The whole stream in one compiled loop over phd_step (the kernel `step` calls, so
+        the two give the same numbers; tested): est, n_est, est_cov as in Trace."""
+        est, n_est, est_cov = stream_outputs(avail.shape[0], self.max_components)
+        _phd_stream(np.ones(1), m0[None, :].copy(), P0[None].copy(), u_all, avail, obs, n_obs,
+                    self.kernel, est, n_est, est_cov)
+        return {"est": est, "n_est": n_est, "est_cov": est_cov}

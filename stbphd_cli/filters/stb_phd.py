@@ -24,13 +24,15 @@ docs/method.md; in short, per step t:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from numba import njit
 
 from stbphd_cli.filters.base import StepOutput
-from stbphd_cli.filters.gm_phd import GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
+from stbphd_cli.filters.gm_phd import (GMPHD_CHECKS, NO_U, GmPhd, GmPhdParams, PhdState, phd_step,
+                                       stream_outputs, write_estimate)
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, updated_means
 from stbphd_cli.registry import FILTERS
@@ -62,26 +64,72 @@ class StbPhdState:
     n: int
 
 
+@njit(cache=True)
 def compensation_covariance(R_prev: np.ndarray, resid: np.ndarray, gamma: float,
                             floor: float) -> np.ndarray:
     """R_t = gamma R_{t-1} + (1 - gamma) (C + floor I), C = sum e e^T / max(n - 1, 1)."""
     n = resid.shape[0]
-    C = resid.T @ resid / max(n - 1, 1)
-    R_t = gamma * R_prev + (1.0 - gamma) * (C + floor * np.eye(3))
+    C = np.zeros((3, 3))
+    for i in range(n):
+        C += np.outer(resid[i], resid[i])
+    R_t = gamma * R_prev + (1.0 - gamma) * (C / max(n - 1, 1) + floor * np.eye(3))
     return 0.5 * (R_t + R_t.T)
 
 
-def compensate(gm: GaussianMixture, r_ref: np.ndarray, R_t: np.ndarray, H: np.ndarray,
-               gamma: float) -> GaussianMixture:
-    """The gamma-weighted pseudo-measurement correction of every component (step 7).
+@njit(cache=True)
+def compensate(m: np.ndarray, P: np.ndarray, r_ref: np.ndarray, R_t: np.ndarray, H: np.ndarray,
+               gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The gamma-weighted pseudo-measurement correction of every component (step 7):
+    means (J, 6), covariances (J, 6, 6) -> corrected (means, covariances).
 
     For gamma > 0, gamma P H^T (gamma H P H^T + (1 - gamma) R_t)^-1 is the Kalman gain for
     a measurement covariance (1 - gamma) / gamma R_t, so the shared Kalman kernels apply;
     the covariance uses the Joseph form with the reference's covariance R_t itself."""
     R_gain = (1.0 - gamma) / gamma * R_t
-    z_pred, _, _, _, K = _update_terms(gm.means, gm.covs, H, R_gain)
-    m = updated_means(gm.means, K, z_pred, r_ref[None, :])[0]
-    return GaussianMixture(gm.weights, m, joseph(gm.covs, K, H, R_t))
+    z_pred, _, _, _, K = _update_terms(m, P, H, R_gain)
+    return updated_means(m, K, z_pred, r_ref.reshape(1, -1))[0], joseph(P, K, H, R_t)
+
+
+@njit(cache=True)
+def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
+    """One STB-PHD step (the module docstring's 1-8), compiled; `k` the GM-PHD kernel
+    constants (GmPhd.kernel), `sk` = (gamma, kl_threshold, window, one_step, floor).
+    Returns (w, m, P, held control, anchor, reference (6,), R_t, residual ring, n, D_KL,
+    whether the compensation fired)."""
+    F, B, H, R = k[0], k[1], k[4], k[5]
+    gamma, kl_th, window, one_step, floor = sk
+    u_eff = u if have_u else last_u
+    base = m[np.argmax(w)] if (one_step and w.shape[0]) else ref
+    ref = F @ base + B @ u_eff
+    w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u, have_u, Z, k)
+    if w.shape[0] == 0:
+        return w, m, P, last_u, anchor, ref, R_t, resid, n, np.nan, False
+    j = np.argmax(w)
+    m_pre = m[j, :3].copy()
+    kl = gaussian_kl(m_pre, P[j, :3, :3].copy(), ref[:3].copy(), R)
+    resid = resid.copy()
+    resid[n % window] = m_pre - ref[:3]
+    n += 1
+    # A lost step brings no new force sample, so the reference is no new information;
+    # correcting with it would shrink the covariance without data (docs/method.md).
+    fire = have_u and gamma > 0 and kl > kl_th
+    if fire:
+        R_t = compensation_covariance(R_t, resid[:min(n, window)], gamma, floor)
+        m, P = compensate(m, P, ref[:3].copy(), R_t, H, gamma)
+    return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
+
+
+@njit(cache=True)
+def _stb_stream(w, m, P, R_t, window, u_all, avail, obs, n_obs, k, sk, est, n_est, est_cov, kl,
+                fired, refs):
+    last_u, anchor, ref = np.zeros(3), m[0].copy(), m[0].copy()
+    resid, n = np.zeros((window, 3)), 0
+    for t in range(avail.shape[0]):
+        Z = obs[t, :n_obs[t]].copy()
+        w, m, P, last_u, anchor, ref, R_t, resid, n, d, fire = stb_step(
+            w, m, P, last_u, anchor, ref, R_t, resid, n, u_all[t], avail[t], Z, k, sk)
+        kl[t], fired[t], refs[t] = d, fire, ref[:3]
+        write_estimate(t, w, m, P, k[13], est, n_est, est_cov)
 
 
 @FILTERS.register("stb_phd")
@@ -108,34 +156,32 @@ class StbPhd:
         return cls(GmPhd.build(p, model), float(p.gamma), float(p.kl_threshold),
                    int(p.window), p.reference == "one_step", float(p.cov_floor_cm2) * 1e-4)
 
+    @property
+    def kernel(self) -> tuple:
+        return (self.gamma, self.kl_threshold, self.window, self.one_step, self.floor)
+
     def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> StbPhdState:
         return StbPhdState(self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(),
                            np.zeros((self.window, 3)), 0)
 
     def step(self, s: StbPhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[StbPhdState, StepOutput]:
-        mdl, phd = self.phd.model, self.phd
-        u_eff = s.phd.last_u if u is None else u
-        prev = s.phd.gm
-        base = prev.means[int(np.argmax(prev.weights))] if (self.one_step and prev.size) else s.ref
-        ref = mdl.F @ base + mdl.B @ u_eff
-        st = phd.cycle(s.phd, u, Z)
-        gm = st.gm
-        if gm.size == 0:
-            est, cov = phd.estimate(gm)
-            return StbPhdState(st, ref, s.R_t, s.resid, s.n), StepOutput(est, cov, np.nan, False, ref[:3])
-        j = int(np.argmax(gm.weights))
-        m_pre, P_pre = gm.means[j, :3], gm.covs[j, :3, :3]
-        kl = gaussian_kl(m_pre, P_pre, ref[:3], mdl.R)
-        resid = s.resid.copy()
-        resid[s.n % self.window] = m_pre - ref[:3]
-        n = s.n + 1
-        R_t = s.R_t
-        # A lost step brings no new force sample, so the reference is no new information;
-        # correcting with it would shrink the covariance without data (docs/method.md).
-        fire = u is not None and self.gamma > 0 and kl > self.kl_threshold
-        if fire:
-            R_t = compensation_covariance(s.R_t, resid[: min(n, self.window)], self.gamma,
-                                          self.floor)
-            st = replace(st, gm=compensate(gm, ref[:3], R_t, mdl.H, self.gamma))
-        est, cov = phd.estimate(st.gm)
-        return StbPhdState(st, ref, R_t, resid, n), StepOutput(est, cov, kl, fire, ref[:3])
+        p, gm = s.phd, s.phd.gm
+        w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire = stb_step(
+            gm.weights, gm.means, gm.covs, p.last_u, p.anchor, s.ref, s.R_t, s.resid, s.n,
+            NO_U if u is None else u, u is not None, Z, self.phd.kernel, self.kernel)
+        gm = GaussianMixture(w, m, P)
+        est, cov = self.phd.estimate(gm)
+        state = StbPhdState(PhdState(gm, last_u, anchor), ref, R_t, resid, n)
+        return state, StepOutput(est, cov, kl, fire, ref[:3])
+
+    def run(self, u_all: np.ndarray, avail: np.ndarray, obs: np.ndarray, n_obs: np.ndarray,
+            m0: np.ndarray, P0: np.ndarray) -> dict:
+        """The whole stream in one compiled loop over stb_step (the kernel `step` calls)."""
+        n = avail.shape[0]
+        est, n_est, est_cov = stream_outputs(n, self.phd.max_components)
+        kl, fired, refs = np.full(n, np.nan), np.zeros(n, dtype=np.bool_), np.full((n, 3), np.nan)
+        _stb_stream(np.ones(1), m0[None, :].copy(), P0[None].copy(), self.phd.model.R.copy(),
+                    self.window, u_all, avail, obs, n_obs, self.phd.kernel, self.kernel, est, n_est,
+                    est_cov, kl, fired, refs)
+        return {"est": est, "n_est": n_est, "est_cov": est_cov, "kl": kl, "compensated": fired,
+                "ref": refs}
