@@ -3,6 +3,7 @@ per 100-step trial and peak memory, per mesh size; and the fitted growth of the 
 cost with element count. Each size runs in its own process (clean peak-memory figure).
 
     .venv/bin/python scripts/bench_fem.py [--nodes 7 9 11 16] [--backend fem lattice]
+        [--mode full reduced] [--threads 1 2] [--repeats 3]
 
 Targets at 31^3 with CHOLMOD (issue 3): set-up <= 30 s, reduced-mode trial <= 50 ms, peak
 memory <= 4 GiB. "cached set-up" is a second build in the same process: the stiffness and
@@ -56,6 +57,8 @@ def main() -> None:
     ap.add_argument("--mode", nargs="+", default=["full", "reduced"])
     ap.add_argument("--threads", type=int, nargs="+", default=[1],
                     help="BLAS/CHOLMOD thread counts to measure (threadpoolctl)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="fresh processes (and caches) per row; the table shows medians")
     args = ap.parse_args()
     from stbphd_cli.dynamics.sparse import have_cholmod
 
@@ -67,13 +70,19 @@ def main() -> None:
             for th in args.threads:
                 rows = []
                 for n in args.nodes:
-                    with tempfile.TemporaryDirectory() as cache:
-                        out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode, str(th)],
-                                             capture_output=True, text=True, check=True).stdout
-                    r = json.loads(out.strip().splitlines()[-1])
+                    reps = []
+                    for _ in range(args.repeats):
+                        with tempfile.TemporaryDirectory() as cache:
+                            out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode, str(th)],
+                                                 capture_output=True, text=True, check=True).stdout
+                        reps.append(json.loads(out.strip().splitlines()[-1]))
+                    r = {k: float(np.median([x[k] for x in reps])) for k in reps[0]}
                     rows.append(r)
-                    print(f"| {be} | {mode} | {th} | {n}^3 | {r['elements']} | {r['dof']} | {r['setup_s']:.2f} | "
-                          f"{r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | {r['peak_mib']:.0f} |", flush=True)
+                    spread = (f" ({min(x['setup_s'] for x in reps):.1f}-{max(x['setup_s'] for x in reps):.1f})"
+                              if len(reps) > 1 else "")
+                    print(f"| {be} | {mode} | {th} | {n}^3 | {r['elements']:.0f} | {r['dof']:.0f} | "
+                          f"{r['setup_s']:.2f}{spread} | {r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | "
+                          f"{r['peak_mib']:.0f} |", flush=True)
                 e = np.log([r["elements"] for r in rows])
                 t = np.log([r["trial_s"] for r in rows])
                 slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")

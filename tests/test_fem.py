@@ -266,3 +266,21 @@ def test_element_count_grows_with_volume_at_fixed_element_size(make_cfg):
     assert counts[0] < counts[1] < counts[2]
     # ~ proportional to volume (0.02 : 0.03 : 0.045), up to the rounding of the grid.
     assert counts[2] / counts[0] == pytest.approx(0.045 / 0.02, rel=0.35)
+
+
+@pytest.mark.parametrize("flags, expected", [
+    ("fpu sse2 avx avx2 fma avx512f avx512bw avx512vl avx512dq", "SkylakeX"),
+    ("fpu sse2 avx avx2 fma", "Haswell"),
+    ("fpu sse2 sse3", None),
+])
+def test_openblas_kernel_family_from_cpu_flags(tmp_path, monkeypatch, flags, expected):
+    import platform
+
+    from stbphd_cli.dynamics.sparse import openblas_coretype
+
+    monkeypatch.setattr(platform, "system", lambda: "Linux")
+    monkeypatch.setattr(platform, "machine", lambda: "x86_64")
+    f = tmp_path / "cpuinfo"
+    f.write_text(f"processor\t: 0\nmodel\t\t: 207\nflags\t\t: {flags}\n")
+    assert openblas_coretype(str(f)) == expected
+    assert openblas_coretype(str(tmp_path / "missing")) is None

@@ -1,10 +1,9 @@
 """Linear-elastic FEM body of the meat cut (paper Section 3.1: Hooke's law with E, nu), with
 a full implicit solve (`mode: full`, the reference) or the reduced-order model of
-reduced.py (`mode: reduced`, for sweeps). Still to come (docs/method.md §9): CHOLMOD, the
-irregular cut and the paper-size 31^3 body.
+reduced.py (`mode: reduced`, for sweeps; the paper's 31^3 body). Choices in docs/method.md §9.
 
-- Mesh: a box of `nodes`^3 nodes (hexahedra, scikit-fem ElementHex1, 2x2x2 Gauss points,
-  exact on a box). K from scikit-fem's linear_elasticity with the Lame parameters of (E, nu).
+- Mesh: a box of `nodes`^3 nodes, or the voxelised blob of `meat.shape=blob` (hexahedra,
+  scikit-fem ElementHex1, 2x2x2 Gauss points, exact on a box). K from scikit-fem's linear_elasticity with the Lame parameters of (E, nu).
 - Mass: lumped, m_i = sum over the 8 elements around node i of (rho0 + delta_rho_e) V_e / 8,
   delta_rho the seeded zero-sum perturbation of meat.py at element centres (mass preserved).
 - Damping: stiffness-proportional C = beta K (beta = 2 zeta / omega_1 from `damping_ratio` at
@@ -16,7 +15,7 @@ irregular cut and the paper-size 31^3 body.
   in it. The claw wrench is what the springs apply to the body.
 - Time stepping: backward Euler on u (displacement), v,
       (M / tau + C + tau (K + K_c)) v+ = M v / tau - (K + K_c) u + K_c a+ + f_g,  u+ = u + tau v+,
-  one sparse LU factorisation per body (splu; fine up to ~16^3 nodes). Because K and C
+  one sparse factorisation per body (sparse.py: CHOLMOD if installed, else splu). Because K and C
   annihilate rigid translations, sum_i of the internal forces is zero and the CoG obeys
   M (v_c+ - v_c) / tau = F_claws+ + M g exactly (tested).
 """
@@ -296,9 +295,9 @@ class Fem:
         omega = np.sqrt(len(meat.claws) * float(params.claw_stiffness_n_m) / meat.mass)
         beta = 2 * float(params.damping_ratio) / omega
         C = (beta * K).tocsr()
-        A = (sp.diags(Mv / tau) + C + tau * (K + Kc)).tocsc()
-        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, factorize(A) if params.mode == "full" else None,
-                       Mv, (K + Kc).tocsr())
+        KKc = (K + Kc).tocsr()
+        solve = factorize(sp.diags(Mv / tau) + C + tau * KKc) if params.mode == "full" else None
+        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, solve, Mv, KKc)
         red = None
         if params.mode == "reduced":
             if not params.gravity:

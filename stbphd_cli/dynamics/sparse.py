@@ -5,6 +5,8 @@ with one warning saying what that costs."""
 from __future__ import annotations
 
 import logging
+import os
+import platform
 from typing import Callable
 
 import numpy as np
@@ -15,7 +17,31 @@ log = logging.getLogger("stbphd")
 _WARNED: list[bool] = []
 
 
+def openblas_coretype(cpuinfo: str = "/proc/cpuinfo") -> str | None:
+    """The OpenBLAS kernel family this CPU can run, from its instruction-set flags:
+    SkylakeX (AVX-512 F/BW/VL/DQ), Haswell (AVX2 + FMA), else None (leave detection alone).
+
+    Why: the system OpenBLAS that CHOLMOD links (Debian 0.3.21) does not know recent Xeon
+    models (this machine: family 6, model 207) and falls back to its generic Prescott
+    (SSE3) kernels; the 31^3 factorisation then takes 24 s instead of 9.5 s (measured).
+    OPENBLAS_CORETYPE must be set before the library loads, i.e. before sksparse imports."""
+    if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
+        return None
+    try:
+        with open(cpuinfo) as f:
+            flags = next((ln.split(":", 1)[1].split() for ln in f if ln.startswith("flags")), [])
+    except OSError:
+        return None
+    if {"avx512f", "avx512bw", "avx512vl", "avx512dq"} <= set(flags):
+        return "SkylakeX"
+    if {"avx2", "fma"} <= set(flags):
+        return "Haswell"
+    return None
+
+
 def have_cholmod() -> bool:
+    if "OPENBLAS_CORETYPE" not in os.environ and (core := openblas_coretype()):
+        os.environ["OPENBLAS_CORETYPE"] = core  # a user's own setting wins
     try:
         import sksparse.cholmod  # noqa: F401
     except ImportError:
