@@ -432,15 +432,3 @@ def last_state_selector(H: np.ndarray, length: int) -> np.ndarray:
     out = np.zeros((d, length * n))
     out[:, -n:] = H
     return out
-
-
-@njit(cache=True)
-def gm_phd_cycle(w, m, P, F, Q, Bu, p_s, w_b, m_b, P_b, Z, H, R, p_d, kappa, prune, merge, cap,
-                 do_update):
-    """One GM-PHD recursion in one compiled call: gm_phd_predict, then (if do_update)
-    gm_phd_update with Z, then prune/merge/cap (Vo & Ma 2006, Tables I-II). The same
-    kernels as the separate calls, without the per-call overhead between them."""
-    w1, m1, P1 = gm_phd_predict(w, m, P, F, Q, Bu, p_s, w_b, m_b, P_b)
-    if do_update:
-        w1, m1, P1 = gm_phd_update(w1, m1, P1, Z, H, R, p_d, kappa)
-    return _merge(w1, m1, P1, prune, merge, cap)

@@ -107,7 +107,9 @@ def test_cfg_help_version_and_completion(tmp_path):
 
 @pytest.mark.slow
 def test_installed_wheel_runs_outside_the_repo(tmp_path):
-    """The wheel carries conf/: install it (deps from this venv) and run from elsewhere."""
+    """The wheel carries conf/: install it (deps from this venv) and run from elsewhere.
+    (filter=kf: filterpy only, so the installed copy does not JIT-compile the GM kernels
+    again -- numba's cache is per source path; that costs ~100 s and tests nothing here.)"""
     repo = Path(__file__).resolve().parent.parent
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
@@ -115,7 +117,8 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
     work = tmp_path / "work"
     work.mkdir()
     code = "import sys; from stbphd_cli.cli import main; sys.exit(main(sys.argv[1:]))"
-    r = subprocess.run([sys.executable, "-c", code, "run", "trials=1", "progress=false", "meat=pork_5_25"],
+    r = subprocess.run([sys.executable, "-c", code, "run", "trials=1", "progress=false", "meat=pork_5_25",
+                        "filter=kf"],
                        cwd=work, capture_output=True, text=True, timeout=600,
                        env={**os.environ, "PYTHONPATH": str(target)})
     assert r.returncode == 0, r.stderr

@@ -14,6 +14,10 @@ Update with observation set Z (detection p_D, Poisson clutter of intensity kappa
 A lost F/T step (no control, no observations) is missing data, not a missed detection: the
 control is held from the last sample, Q_miss = sigma_miss^2 B B^T is added to every
 predicted covariance (Algorithm 1, line 12) and the prediction is carried forward.
+
+Code: one compiled step kernel (`phd_step`: predict, update, prune/merge/cap) serves
+both `GmPhd.step` (Python, one step at a time: the closed loop) and `GmPhd.run` (a compiled
+loop over a whole stream: what run_filter uses); the two give identical numbers (tested).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from numba import njit
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, gm_phd_cycle, gm_phd_predict, gm_phd_update, prune_merge_cap
+from stbphd_cli.gaussian import GaussianMixture, _merge, gm_phd_predict, gm_phd_update, prune_merge_cap
 from stbphd_cli.registry import FILTERS
 
 
@@ -116,13 +120,15 @@ def prediction_terms(w, m, last_u, anchor, u, have_u, k):
 
 @njit(cache=True)
 def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k):
-    """One GM-PHD recursion with the step's bookkeeping, compiled: prediction_terms, then
-    gm_phd_cycle (predict, update if the F/T sample arrived, prune/merge/cap).
-    Returns (w, m, P, held control, anchor)."""
+    """One GM-PHD recursion with the step's bookkeeping, compiled (Vo & Ma 2006, Tables
+    I-II): prediction_terms, gm_phd_predict, gm_phd_update with Z if the F/T sample arrived,
+    then prune/merge/cap. Returns (w, m, P, held control, anchor)."""
     F, B, Q, Q_lost, H, R, P_b, p_s, p_d, kappa, w_b, prune, merge, extract, cap = k
     Qk, Bu, birth, u_eff, anchor = prediction_terms(w, m, last_u, anchor, u, have_u, k)
-    w, m, P = gm_phd_cycle(w, m, P, F, Qk, Bu, p_s, birth[0], birth[1], birth[2], Z, H, R, p_d,
-                           kappa, prune, merge, cap, have_u)
+    w, m, P = gm_phd_predict(w, m, P, F, Qk, Bu, p_s, birth[0], birth[1], birth[2])
+    if have_u:
+        w, m, P = gm_phd_update(w, m, P, Z, H, R, p_d, kappa)
+    w, m, P = _merge(w, m, P, prune, merge, cap)
     return w, m, P, u_eff, anchor
 
 
@@ -214,13 +220,6 @@ class GmPhd:
                                              Bu, self.p_survival, *birth))
         return PhdState(gm, u_eff, anchor)
 
-    def cycle(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> PhdState:
-        """predict, update (if the F/T sample arrived) and reduce, in one compiled call."""
-        gm = s.gm
-        w, m, P, u_eff, anchor = phd_step(gm.weights, gm.means, gm.covs, s.last_u, s.anchor,
-                                          NO_U if u is None else u, u is not None, Z, self.kernel)
-        return PhdState(GaussianMixture(w, m, P), u_eff, anchor)
-
     def update(self, s: PhdState, Z: np.ndarray, R: np.ndarray | None = None) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3) under observation
         covariance R (default: the model's), then reduction."""
@@ -242,7 +241,11 @@ class GmPhd:
         return gm.means[:k, :3], gm.covs[0, :3, :3]
 
     def step(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdState, StepOutput]:
-        s = self.cycle(s, u, Z)
+        """predict, update (if the F/T sample arrived) and reduce, in one compiled call."""
+        gm = s.gm
+        w, m, P, u_eff, anchor = phd_step(gm.weights, gm.means, gm.covs, s.last_u, s.anchor,
+                                          NO_U if u is None else u, u is not None, Z, self.kernel)
+        s = PhdState(GaussianMixture(w, m, P), u_eff, anchor)
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)
 

@@ -123,7 +123,7 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
 def _stb_stream(w, m, P, R_t, window, u_all, avail, obs, n_obs, k, sk, est, n_est, est_cov, kl,
                 fired, refs):
     last_u, anchor, ref = np.zeros(3), m[0].copy(), m[0].copy()
-    resid, n = np.zeros((window, 3)), 0
+    resid, n = np.zeros((window, 3)), np.int64(0)  # not the literal 0: one compiled stb_step
     for t in range(avail.shape[0]):
         Z = obs[t, :n_obs[t]].copy()
         w, m, P, last_u, anchor, ref, R_t, resid, n, d, fire = stb_step(
