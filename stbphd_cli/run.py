@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,9 @@ def warm_up(cfg: DictConfig) -> None:
     timed trial includes JIT loading. It runs on the cheap point-mass simulator whatever the
     job's dynamics or source (the filter's kernels are the same), with a zero KL threshold so
     that STB-PHD's compensation path runs too."""
+    cache = os.environ.get("NUMBA_CACHE_DIR")
+    if cache and not any(Path(cache).rglob("*.nbi")):
+        log.info("first use of this version: numba compiles the filter kernels (~1-2 min, cached after)")
     warm = cfg.copy()
     warm.dynamics = OmegaConf.structured(PointMassParams)
     warm.source.name = "simulator"
