@@ -134,15 +134,6 @@ def spd_inv(A: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 @njit(cache=True)
-def symmetrize(P: np.ndarray) -> np.ndarray:
-    """(P + P^T) / 2 for each of the J matrices of P (J, n, n): removes rounding asymmetry."""
-    out = np.empty_like(P)
-    for j in range(P.shape[0]):
-        out[j] = 0.5 * (P[j] + P[j].T)
-    return out
-
-
-@njit(cache=True)
 def kf_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
                Bu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Kalman prediction with a control term, per component j:

@@ -24,14 +24,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import ClassVar, List
+from typing import ClassVar, List, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, _merge, gm_phd_predict, gm_phd_update, prune_merge_cap
+from stbphd_cli.gaussian import GaussianMixture, _merge, gm_phd_predict, gm_phd_update, mv, prune_merge_cap
 from stbphd_cli.registry import FILTERS
 
 
@@ -101,21 +101,41 @@ def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
     return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
 
 
+class PhdKernel(NamedTuple):
+    """The GM-PHD constants the compiled kernels read (numba takes a named tuple of arrays
+    and numbers; a dataclass it cannot)."""
+
+    F: np.ndarray  # (6, 6)
+    B: np.ndarray  # (6, 3)
+    Q: np.ndarray  # (6, 6)
+    Q_lost: np.ndarray  # (6, 6) Q + Q_missing
+    H: np.ndarray  # (3, 6)
+    R: np.ndarray  # (3, 3)
+    birth_cov: np.ndarray  # (6, 6)
+    p_survival: float
+    p_detect: float
+    kappa: float
+    birth_weight: float
+    prune: float
+    merge: float
+    extract: float
+    cap: int
+
+
 @njit(cache=True)
 def prediction_terms(w, m, last_u, anchor, u, have_u, k):
-    """(Q, B u, birth (w_b, m_b, P_b), held control, anchor) of one step; `k` the kernel
-    constants (GmPhd.kernel). A lost step (have_u False) holds the last control and adds
-    Q_missing; while the total weight is below the extraction threshold a re-acquisition
-    birth N(anchor, P_b) is added at the last belief (the heaviest component: the mixture
-    is kept sorted heaviest first)."""
-    F, B, Q, Q_lost, H, R, P_b, p_s, p_d, kappa, w_b, prune, merge, extract, cap = k
+    """(Q, B u, birth (w_b, m_b, P_b), held control, anchor) of one step; `k` a PhdKernel.
+    A lost step (have_u False) holds the last control and adds Q_missing; while the total
+    weight is below the extraction threshold a re-acquisition birth N(anchor, P_b) is added
+    at the last belief (the heaviest component: the mixture is kept sorted heaviest first)."""
     u_eff = u.copy() if have_u else last_u
     anchor = m[0].copy() if w.shape[0] else anchor
-    if w_b > 0 and w.sum() < extract:
-        birth = (np.full(1, w_b), anchor.reshape(1, -1).copy(), P_b.reshape(1, 6, 6).copy())
+    if k.birth_weight > 0 and w.sum() < k.extract:
+        birth = (np.full(1, k.birth_weight), anchor.reshape(1, -1).copy(),
+                 k.birth_cov.reshape(1, 6, 6).copy())
     else:
         birth = (np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
-    return (Q if have_u else Q_lost), B @ u_eff, birth, u_eff, anchor
+    return (k.Q if have_u else k.Q_lost), mv(k.B, u_eff), birth, u_eff, anchor
 
 
 @njit(cache=True)
@@ -123,12 +143,11 @@ def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k):
     """One GM-PHD recursion with the step's bookkeeping, compiled (Vo & Ma 2006, Tables
     I-II): prediction_terms, gm_phd_predict, gm_phd_update with Z if the F/T sample arrived,
     then prune/merge/cap. Returns (w, m, P, held control, anchor)."""
-    F, B, Q, Q_lost, H, R, P_b, p_s, p_d, kappa, w_b, prune, merge, extract, cap = k
     Qk, Bu, birth, u_eff, anchor = prediction_terms(w, m, last_u, anchor, u, have_u, k)
-    w, m, P = gm_phd_predict(w, m, P, F, Qk, Bu, p_s, birth[0], birth[1], birth[2])
+    w, m, P = gm_phd_predict(w, m, P, k.F, Qk, Bu, k.p_survival, birth[0], birth[1], birth[2])
     if have_u:
-        w, m, P = gm_phd_update(w, m, P, Z, H, R, p_d, kappa)
-    w, m, P = _merge(w, m, P, prune, merge, cap)
+        w, m, P = gm_phd_update(w, m, P, Z, k.H, k.R, k.p_detect, k.kappa)
+    w, m, P = _merge(w, m, P, k.prune, k.merge, k.cap)
     return w, m, P, u_eff, anchor
 
 
@@ -152,12 +171,11 @@ def stream_outputs(n: int, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 @njit(cache=True)
-def _phd_stream(w, m, P, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
-    last_u, anchor = np.zeros(3), m[0].copy()
+def _phd_stream(w, m, P, last_u, anchor, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
     for t in range(avail.shape[0]):
         Z = obs[t, :n_obs[t]].copy()
         w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k)
-        write_estimate(t, w, m, P, k[13], est, n_est, est_cov)
+        write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("gm_phd")
@@ -197,12 +215,12 @@ class GmPhd:
         )
 
     @cached_property
-    def kernel(self) -> tuple:
-        """The constants of the compiled kernels, in the order prediction_terms unpacks."""
+    def kernel(self) -> PhdKernel:
         mdl = self.model
-        return (mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, self.birth_cov, self.p_survival,
-                self.p_detect, self.kappa, self.birth_weight, self.prune_threshold,
-                self.merge_threshold, self.extract_threshold, self.max_components)
+        return PhdKernel(mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, self.birth_cov,
+                         self.p_survival, self.p_detect, self.kappa, self.birth_weight,
+                         self.prune_threshold, self.merge_threshold, self.extract_threshold,
+                         self.max_components)
 
     # --- the recursion -------------------------------------------------------------------
 
@@ -253,7 +271,8 @@ class GmPhd:
             m0: np.ndarray, P0: np.ndarray) -> dict:
         """The whole stream in one compiled loop over phd_step (the kernel `step` calls, so
         the two give the same numbers; tested): est, n_est, est_cov as in Trace."""
+        s = self.init(m0, P0)
         est, n_est, est_cov = stream_outputs(avail.shape[0], self.max_components)
-        _phd_stream(np.ones(1), m0[None, :].copy(), P0[None].copy(), u_all, avail, obs, n_obs,
-                    self.kernel, est, n_est, est_cov)
+        _phd_stream(s.gm.weights, s.gm.means, s.gm.covs, s.last_u, s.anchor, u_all, avail, obs,
+                    n_obs, self.kernel, est, n_est, est_cov)
         return {"est": est, "n_est": n_est, "est_cov": est_cov}

@@ -25,7 +25,7 @@ docs/method.md; in short, per step t:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -34,7 +34,7 @@ from stbphd_cli.filters.base import StepOutput
 from stbphd_cli.filters.gm_phd import (GMPHD_CHECKS, NO_U, GmPhd, GmPhdParams, PhdState, phd_step,
                                        stream_outputs, write_estimate)
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, updated_means
+from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, mv, updated_means
 from stbphd_cli.registry import FILTERS
 
 
@@ -90,46 +90,50 @@ def compensate(m: np.ndarray, P: np.ndarray, r_ref: np.ndarray, R_t: np.ndarray,
     return updated_means(m, K, z_pred, r_ref.reshape(1, -1))[0], joseph(P, K, H, R_t)
 
 
+class StbKernel(NamedTuple):
+    """STB-PHD's own constants for the compiled step (beside the GM-PHD's PhdKernel)."""
+
+    gamma: float
+    kl_threshold: float
+    window: int
+    one_step: bool
+    floor: float
+
+
 @njit(cache=True)
 def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
-    """One STB-PHD step (the module docstring's 1-8), compiled; `k` the GM-PHD kernel
-    constants (GmPhd.kernel), `sk` = (gamma, kl_threshold, window, one_step, floor).
-    Returns (w, m, P, held control, anchor, reference (6,), R_t, residual ring, n, D_KL,
-    whether the compensation fired)."""
-    F, B, H, R = k[0], k[1], k[4], k[5]
-    gamma, kl_th, window, one_step, floor = sk
-    u_eff = u if have_u else last_u
-    base = m[np.argmax(w)] if (one_step and w.shape[0]) else ref
-    ref = F @ base + B @ u_eff
+    """One STB-PHD step (the module docstring's 1-8), compiled; `k` a PhdKernel, `sk` a
+    StbKernel. Returns (w, m, P, held control, anchor, reference (6,), R_t, residual ring,
+    n, D_KL, whether the compensation fired)."""
+    base = m[np.argmax(w)].copy() if (sk.one_step and w.shape[0]) else ref
     w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u, have_u, Z, k)
+    ref = mv(k.F, base) + mv(k.B, last_u)  # last_u: this step's control, held if lost
     if w.shape[0] == 0:
         return w, m, P, last_u, anchor, ref, R_t, resid, n, np.nan, False
     j = np.argmax(w)
     m_pre = m[j, :3].copy()
-    kl = gaussian_kl(m_pre, P[j, :3, :3].copy(), ref[:3].copy(), R)
+    kl = gaussian_kl(m_pre, P[j, :3, :3].copy(), ref[:3].copy(), k.R)
     resid = resid.copy()
-    resid[n % window] = m_pre - ref[:3]
+    resid[n % sk.window] = m_pre - ref[:3]
     n += 1
     # A lost step brings no new force sample, so the reference is no new information;
     # correcting with it would shrink the covariance without data (docs/method.md).
-    fire = have_u and gamma > 0 and kl > kl_th
+    fire = have_u and sk.gamma > 0 and kl > sk.kl_threshold
     if fire:
-        R_t = compensation_covariance(R_t, resid[:min(n, window)], gamma, floor)
-        m, P = compensate(m, P, ref[:3].copy(), R_t, H, gamma)
+        R_t = compensation_covariance(R_t, resid[:min(n, sk.window)], sk.gamma, sk.floor)
+        m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
     return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
 
 
 @njit(cache=True)
-def _stb_stream(w, m, P, R_t, window, u_all, avail, obs, n_obs, k, sk, est, n_est, est_cov, kl,
-                fired, refs):
-    last_u, anchor, ref = np.zeros(3), m[0].copy(), m[0].copy()
-    resid, n = np.zeros((window, 3)), np.int64(0)  # not the literal 0: one compiled stb_step
+def _stb_stream(w, m, P, last_u, anchor, ref, R_t, resid, n, u_all, avail, obs, n_obs, k, sk,
+                est, n_est, est_cov, kl, fired, refs):
     for t in range(avail.shape[0]):
         Z = obs[t, :n_obs[t]].copy()
         w, m, P, last_u, anchor, ref, R_t, resid, n, d, fire = stb_step(
             w, m, P, last_u, anchor, ref, R_t, resid, n, u_all[t], avail[t], Z, k, sk)
         kl[t], fired[t], refs[t] = d, fire, ref[:3]
-        write_estimate(t, w, m, P, k[13], est, n_est, est_cov)
+        write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("stb_phd")
@@ -157,8 +161,8 @@ class StbPhd:
                    int(p.window), p.reference == "one_step", float(p.cov_floor_cm2) * 1e-4)
 
     @property
-    def kernel(self) -> tuple:
-        return (self.gamma, self.kl_threshold, self.window, self.one_step, self.floor)
+    def kernel(self) -> StbKernel:
+        return StbKernel(self.gamma, self.kl_threshold, self.window, self.one_step, self.floor)
 
     def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> StbPhdState:
         return StbPhdState(self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(),
@@ -178,10 +182,12 @@ class StbPhd:
             m0: np.ndarray, P0: np.ndarray) -> dict:
         """The whole stream in one compiled loop over stb_step (the kernel `step` calls)."""
         n = avail.shape[0]
+        s = self.init(m0, P0)
+        p = s.phd
         est, n_est, est_cov = stream_outputs(n, self.phd.max_components)
         kl, fired, refs = np.full(n, np.nan), np.zeros(n, dtype=np.bool_), np.full((n, 3), np.nan)
-        _stb_stream(np.ones(1), m0[None, :].copy(), P0[None].copy(), self.phd.model.R.copy(),
-                    self.window, u_all, avail, obs, n_obs, self.phd.kernel, self.kernel, est, n_est,
-                    est_cov, kl, fired, refs)
+        _stb_stream(p.gm.weights, p.gm.means, p.gm.covs, p.last_u, p.anchor, s.ref, s.R_t,
+                    s.resid, np.int64(s.n), u_all, avail, obs, n_obs, self.phd.kernel, self.kernel,
+                    est, n_est, est_cov, kl, fired, refs)
         return {"est": est, "n_est": n_est, "est_cov": est_cov, "kl": kl, "compensated": fired,
                 "ref": refs}
