@@ -39,22 +39,28 @@ def openblas_coretype(cpuinfo: str = "/proc/cpuinfo") -> str | None:
     return None
 
 
-def have_cholmod() -> bool:
+def cholmod_cholesky():
+    """scikit-sparse's `cholesky`, or None if it is not installed. Imports it with
+    OPENBLAS_CORETYPE set from the CPU flags first (openblas_coretype), since the OpenBLAS it
+    links reads the variable once, when it loads."""
     if "OPENBLAS_CORETYPE" not in os.environ and (core := openblas_coretype()):
         os.environ["OPENBLAS_CORETYPE"] = core  # a user's own setting wins
     try:
-        import sksparse.cholmod  # noqa: F401
+        from sksparse.cholmod import cholesky
     except ImportError:
-        return False
-    return True
+        return None
+    return cholesky
+
+
+def have_cholmod() -> bool:
+    return cholmod_cholesky() is not None
 
 
 def factorize(A: sp.spmatrix, prefer_cholmod: bool = True) -> Callable[[np.ndarray], np.ndarray]:
     """A solver x = solve(b) for the symmetric positive definite A (b may be (n,) or (n, k))."""
     A = sp.csc_matrix(A)
-    if prefer_cholmod and have_cholmod():
-        from sksparse.cholmod import cholesky
-
+    cholesky = cholmod_cholesky() if prefer_cholmod else None
+    if cholesky is not None:
         return cholesky(A)
     if not _WARNED:
         _WARNED.append(True)
