@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from threadpoolctl import threadpool_limits
@@ -28,7 +26,6 @@ from stbphd_cli.run import warm_up
 from stbphd_cli.scenario import sense, simulate, trial_rngs
 from stbphd_cli.trial import build_filter, prior
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 
 def stream(clutter: float, name: str):
@@ -48,7 +45,7 @@ def main() -> None:
     args = ap.parse_args()
     register_configs()
     try:
-        from stonesoup_ref import stonesoup_gm_phd
+        from stbphd_cli.crosscheck import stonesoup_gm_phd
     except ImportError:
         stonesoup_gm_phd = None
     results: dict[str, dict[float, float]] = {}

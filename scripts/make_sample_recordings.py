@@ -25,21 +25,21 @@ from stbphd_cli.run import run_job
 OUT = Path(__file__).resolve().parent.parent / "data" / "recordings"
 
 
-def main() -> None:
+def main(out: Path = OUT) -> None:
     register_configs()
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         cfg = compose("config", overrides=["trials=1", "progress=false", "sensor.clutter_rate=0", "seed=0"])
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp)
         run_job(cfg, run_dir)
-        csv = export(run_dir, 0, "csv", OUT / "synthetic_grasp.csv")
-        export(run_dir, 0, "parquet", OUT / "synthetic_grasp.parquet")
-        export(run_dir, 0, "rosbag", OUT / "synthetic_grasp_bag")
-        (OUT / "synthetic_grasp_bag.overrides").write_text(" ".join(bag_overrides(run_dir, 0)) + "\n")
+        csv = export(run_dir, 0, "csv", out / "synthetic_grasp.csv")
+        export(run_dir, 0, "parquet", out / "synthetic_grasp.parquet")
+        export(run_dir, 0, "rosbag", out / "synthetic_grasp_bag")
+        (out / "synthetic_grasp_bag.overrides").write_text(" ".join(bag_overrides(run_dir, 0)) + "\n")
     df = pd.read_csv(csv)
-    df.drop(columns=TRUE).to_csv(OUT / "synthetic_grasp_no_truth.csv", index=False, float_format="%.17g")
-    df.drop(columns=COG).to_csv(OUT / "synthetic_grasp_wrench_only.csv", index=False, float_format="%.17g")
-    (OUT / "README.md").write_text(
+    df.drop(columns=TRUE).to_csv(out / "synthetic_grasp_no_truth.csv", index=False, float_format="%.17g")
+    df.drop(columns=COG).to_csv(out / "synthetic_grasp_wrench_only.csv", index=False, float_format="%.17g")
+    (out / "README.md").write_text(
         "# Sample recordings (SYNTHETIC)\n\n"
         "Made by `scripts/make_sample_recordings.py` from one simulated default trial (seed 0);\n"
         "not robot data. Schema: `docs/recordings.md`.\n\n"
@@ -49,7 +49,7 @@ def main() -> None:
         "- `synthetic_grasp_no_truth.csv`: without ground truth (truth metrics are n/a).\n"
         "- `synthetic_grasp_wrench_only.csv`: without the camera CoG: the CoG comes from the wrench\n"
         "  (use `recording.cog_along_force_cm=-3`, the cut's CoG is ~3 cm below the claws).\n")
-    print(f"wrote {OUT}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -35,13 +35,14 @@ EXIT_USAGE = 2
 
 
 def config_dir() -> str:
-    """The Hydra config directory: stbphd_cli/conf inside an installed wheel, else the
-    top-level conf/ of the source tree (an editable install)."""
-    pkg = Path(__file__).resolve().parent
-    for d in (pkg / "conf", pkg.parent / "conf"):
-        if (d / "config.yaml").is_file():
-            return str(d)
-    raise FileNotFoundError(f"no Hydra config directory in {pkg} or {pkg.parent}")
+    """The Hydra config directory: the package stbphd_cli.conf (the top-level conf/ of the
+    source tree, shipped inside the wheel), found through importlib.resources."""
+    from importlib.resources import files
+
+    d = files("stbphd_cli.conf")
+    if not d.joinpath("config.yaml").is_file():
+        raise FileNotFoundError(f"no Hydra config.yaml in {d}")
+    return str(d)
 
 
 def fail(message: str) -> int:

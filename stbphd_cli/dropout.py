@@ -39,3 +39,10 @@ def gilbert_elliott(spec: DictConfig, n: int, rng: np.random.Generator) -> np.nd
         state = (u[i] >= r) if state else (u[i] < p)
         bad[i] = state
     return ~bad
+
+
+def stationary_loss(spec: DictConfig) -> float:
+    """The long-run fraction of lost steps of the scenario that runs: 0 for `none` (whatever
+    `rate` says), `rate` for bernoulli and for burst (its chain is built to that stationary
+    rate). This, not the `loss` shorthand, labels a run's rows."""
+    return 0.0 if spec.name == "none" else float(spec.rate)

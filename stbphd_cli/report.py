@@ -20,7 +20,7 @@ from scipy import stats
 from stbphd_cli.io import read_metadata
 
 log = logging.getLogger("stbphd")
-PAPER_CSV = Path(__file__).resolve().parent.parent / "data" / "paper_tables.csv"
+PAPER_CSV = "paper_tables.csv"  # package data of stbphd_cli.data (the top-level data/ folder)
 NOT_IN_PAPER = "— (not in the paper)"
 
 METRICS = {  # column -> label
@@ -88,8 +88,17 @@ def mean_ci(values: np.ndarray) -> tuple[float, float, int]:
     return float(v.mean()), float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / np.sqrt(n)), n
 
 
-def paper_values(table: str, path: Path = PAPER_CSV) -> dict[tuple[str, str], float]:
-    p = pd.read_csv(path)
+def paper_table() -> pd.DataFrame:
+    """The paper's values with their sources (data/paper_tables.csv), found through
+    importlib.resources so that an installed wheel has them too."""
+    from importlib.resources import files
+
+    with files("stbphd_cli.data").joinpath(PAPER_CSV).open("r") as f:
+        return pd.read_csv(f)
+
+
+def paper_values(table: str) -> dict[tuple[str, str], float]:
+    p = paper_table()
     p = p[p["table"] == table]
     return {(r.row, r.metric): float(r.value) for r in p.itertuples()}
 

@@ -16,8 +16,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from stbphd_cli import sweep
+from stbphd_cli.dropout import stationary_loss
 from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.io import write_parquet
+from stbphd_cli.meat import mass_and_volume
 from stbphd_cli.trial import run_trial
 
 log = logging.getLogger("stbphd")
@@ -31,14 +33,20 @@ SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ 
 
 
 def job_keys(cfg: DictConfig, trial: int) -> dict:
+    """The key columns of a trial's rows: what the run used, read from the resolved group
+    configs (never from a shorthand a group-level override can bypass). loss: the dropout
+    scenario's stationary loss rate (0 for `none`); gamma: the filter's own (NaN for a filter
+    without one); mass: the cut's mass (the override, the preset, or rho0 * volume)."""
+    fc = cfg.filter
     return {
-        "filter": cfg.filter.name, "family": cfg.filter.get("family", cfg.filter.name),
+        "filter": fc.name, "family": fc.get("family", fc.name),
         "source": cfg.source.name if cfg.source.name == "simulator" else str(cfg.recording.path),
         "dynamics": cfg.dynamics.name, "meat": cfg.meat.name, "dropout": cfg.dropout.name,
-        "sensor": cfg.sensor.name, "controller": cfg.controller.name, "loss": float(cfg.loss),
-        "mass": float("nan") if cfg.mass is None else float(cfg.mass),
-        "gamma": float(cfg.gamma), "seed": int(cfg.seed), "trial": trial,
-        "tag": cfg.tag or "",
+        "sensor": cfg.sensor.name, "controller": cfg.controller.name,
+        "loss": stationary_loss(cfg.dropout),
+        "mass": mass_and_volume(cfg.meat)[0],
+        "gamma": float(fc.gamma) if "gamma" in fc else float("nan"),
+        "seed": int(cfg.seed), "trial": trial, "tag": cfg.tag or "",
     }
 
 
@@ -141,6 +149,7 @@ def task(cfg: DictConfig) -> None:
         return
     if multirun:
         sweep.write_status(out_dir, "ran", overrides)
-    title = f"{cfg.filter.name} · {cfg.meat.name} · loss={cfg.loss} · gamma={cfg.gamma}"
+    keys = job_keys(cfg, 0)
+    title = f"{keys['filter']} · {keys['meat']} · loss={keys['loss']:g} · gamma={keys['gamma']:g}"
     console.print(summary_table(df, title))
     log.info("wrote %s and %s", out_dir / "trials.parquet", out_dir / "summary.parquet")

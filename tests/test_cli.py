@@ -124,3 +124,8 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
     assert r.returncode == 0, r.stderr
     (d,) = run_dirs(work)
     assert pd.read_parquet(d / "summary.parquet")["meat"].iloc[0] == "pork_5_25"
+    # The report finds the paper's values as package data of the installed copy.
+    r = subprocess.run([sys.executable, "-c", code, "report", str(d), "--out", "rep"], cwd=work,
+                       capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(target)})
+    assert r.returncode == 0, r.stderr
+    assert "14.46" in (work / "rep" / "table5.md").read_text()  # the paper column, gamma = 0

@@ -1,14 +1,50 @@
 """Range checks: every documented bound is enforced, and the defaults pass."""
 
+from pathlib import Path
+
 import pytest
 
+from stbphd_cli.cli import config_dir
 from stbphd_cli.config import validate
 
 
-def test_defaults_and_presets_are_valid(make_cfg):
-    for ov in ([], ["meat=pork_5_74"], ["filter=gm_phd"], ["dropout=burst"], ["dropout=none"],
-               ["dynamics=fem"], ["dynamics=lattice", "dynamics.mode=reduced"], ["controller=posture"]):
-        assert validate(make_cfg(*ov)) == []
+CONF = Path(config_dir())
+GROUPS = sorted(d.name for d in CONF.iterdir() if d.is_dir() and list(d.glob("*.yaml")))
+OPTIONS = [(g, f.stem) for g in GROUPS if g != "experiment" for f in sorted((CONF / g).glob("*.yaml"))]
+EXPERIMENTS = sorted(f.stem for f in (CONF / "experiment").glob("*.yaml"))
+# Options that need another key to be usable on their own.
+NEEDS = {("source", "recording"): ["recording.path=data/recordings/synthetic_grasp.csv"]}
+
+
+def test_the_generated_lists_cover_conf():
+    """The parametrised lists below are read from conf/, not typed: every group is there."""
+    assert {"filter", "meat", "dynamics", "dropout", "sensor", "source", "controller"} <= set(GROUPS)
+    assert len(OPTIONS) == sum(len(list((CONF / g).glob("*.yaml"))) for g in GROUPS if g != "experiment")
+
+
+@pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_preset_of_every_group_is_valid(make_cfg, group, option):
+    """Every YAML in conf/<group>/ composes and passes the range checks: catches a preset
+    that is out of range or misspells a key (OmegaConf refuses unknown keys)."""
+    cfg = make_cfg(f"{group}={option}", *NEEDS.get((group, option), []))
+    assert cfg[group].name == option if "name" in cfg[group] else True
+    assert validate(cfg) == []
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_every_job_of_every_experiment_is_valid(name):
+    """Every job an experiment config sweeps (its hydra.sweeper.params expanded as the
+    launcher would) composes and passes the range checks."""
+    from hydra import compose, initialize_config_dir
+
+    from stbphd_cli.cli import job_overrides
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        jobs = job_overrides([f"experiment={name}"], multirun=True)
+        assert len(jobs) >= 2
+        for job in jobs:
+            cfg = compose("config", overrides=job)
+            assert cfg.tag == name and validate(cfg) == [], job
 
 
 def test_reduced_body_with_a_tilting_controller_is_refused(make_cfg):

@@ -7,28 +7,59 @@ from stbphd_cli.meat import GRAVITY, build_meat, cell_centres, density_field, ma
 from stbphd_cli.scenario import simulate, trial_rngs
 
 
-def test_transition_by_hand(make_cfg):
-    """r_{t+1} = r_t + tau v_t + tau^2/(2M) (F + M g), v_{t+1} = v_t + tau/M (F + M g)."""
-    cfg = make_cfg("trials=1")
-    truth = simulate(cfg, trial_rngs(0, 0))
-    M, tau = truth.meat.mass, 0.05
-    for k in (0, 1, 50, 98):
-        a = (truth.force[k] + M * GRAVITY) / M
-        np.testing.assert_allclose(truth.vel[k + 1], truth.vel[k] + tau * a, atol=1e-14)
-        np.testing.assert_allclose(truth.cog[k + 1], truth.cog[k] + tau * truth.vel[k] + tau**2 / 2 * a, atol=1e-14)
-    # Hand-computed step for a 2 kg mass held with F = (1, 0, 2 g) N from rest:
-    F, M = np.array([1.0, 0.0, 2 * 9.81]), 2.0
-    a = (F + M * GRAVITY) / M
-    assert a == pytest.approx([0.5, 0.0, 0.0])
-    assert (0.5 * tau**2 * a)[0] == pytest.approx(0.000625)
+def test_one_step_is_the_documented_force_law_and_exact_integration(make_cfg):
+    """PointMass.step against the module's equations computed here independently: the claw
+    force F = M (a_p - g) + k (p + h - r) + c (v_p - v) + F_d(t), with the disturbance
+    summed by hand from its amplitudes, frequencies and phases, and the CoG advanced by the
+    exact solution of M r'' = F + M g for a force held over the step (scipy's ODE solver,
+    not the paper's closed form). Catches a wrong force law, sign, or an Euler step."""
+    from scipy.integrate import solve_ivp
+
+    from stbphd_cli.scenario import setup
+
+    meat, plan, be = setup(make_cfg(), trial_rngs(0, 0))
+    s = be.init(plan)
+    for _ in range(37):
+        s = be.step(s, plan)
+    k, M, tau = s.k, meat.mass, 0.05
+    dist = sum(be.amp[j] * (np.sin(2 * np.pi * be.freq[j] * s.t + be.phase[j]) - np.sin(be.phase[j]))
+               for j in range(be.freq.size))
+    F = (M * (plan.a[k] - GRAVITY) + be.k * (plan.p[k] + be.hold - s.r) + be.c * (plan.v[k] - s.v)
+         + dist)
+    nxt = be.step(s, plan)
+    np.testing.assert_allclose(nxt.force, F, rtol=1e-12)
+    sol = solve_ivp(lambda t, y: np.concatenate([y[3:], F / M + GRAVITY]), (0, tau),
+                    np.concatenate([s.r, s.v]), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(nxt.r, sol.y[:3, -1], atol=1e-12)
+    np.testing.assert_allclose(nxt.v, sol.y[3:, -1], atol=1e-12)
+    np.testing.assert_allclose(nxt.torque, np.cross(s.r - plan.p[k], F), rtol=1e-12)
 
 
-def test_momentum_balance_over_the_trajectory(make_cfg):
-    """Total impulse of (F + M g) equals the change of momentum M (v_N - v_0)."""
+def test_work_energy_theorem_every_step(make_cfg):
+    """Delta (M |v|^2 / 2) equals the work (F + M g) . Delta r of the held force over every
+    step: positions, velocities and forces of the trajectory agree with each other
+    physically (an integrator that updates r and v inconsistently fails)."""
     truth = simulate(make_cfg(), trial_rngs(3, 1))
-    M, tau = truth.meat.mass, 0.05
-    impulse = tau * (truth.force + M * GRAVITY).sum(axis=0)
-    np.testing.assert_allclose(impulse, M * (truth.vel[-1] - truth.vel[0]), atol=1e-10)
+    M = truth.meat.mass
+    dke = 0.5 * M * (np.sum(truth.vel[1:] ** 2, axis=1) - np.sum(truth.vel[:-1] ** 2, axis=1))
+    work = np.einsum("ni,ni->n", truth.force + M * GRAVITY, np.diff(truth.cog, axis=0))
+    np.testing.assert_allclose(dke, work, rtol=1e-9, atol=1e-12)
+
+
+def test_calm_claws_hold_the_cog_at_the_hold_offset(make_cfg):
+    """No disturbance: the compliant claws carry the cut along the gripper plan, so after
+    the transients the CoG sits at p + h (within the small lag of the spring) and the claw
+    force is M (a_p - g), Newton's law for a body moving with the gripper."""
+    from stbphd_cli.scenario import setup
+
+    cfg = make_cfg("dynamics.disturbance_rel=0", "T=10")
+    meat, plan, be = setup(cfg, trial_rngs(0, 0))
+    truth = simulate(cfg, trial_rngs(0, 0))
+    late = slice(150, None)
+    offset = truth.cog[late] - (plan.p[late] + be.hold)
+    assert np.abs(offset).max() < 2e-3
+    expected = meat.mass * (plan.a[:-1] - GRAVITY)
+    np.testing.assert_allclose(truth.force[late], expected[late], atol=0.02 * meat.mass * 9.81)
 
 
 def test_trajectory_shape_like_table3(make_cfg):

@@ -52,8 +52,24 @@ def test_without_gravity_the_body_follows_the_claws_rigidly(make_cfg):
 
 
 def test_fem_trial_writes_the_same_outputs(make_cfg):
-    truth, meas, trace, summary, per_step = run_trial(make_cfg("dynamics=fem", "trials=1"), 0)
-    assert np.isfinite(summary["ospa_pct"]) and 15 < (truth.cog[-1, 2] - truth.cog[0, 2]) * 100 < 19
+    """A FEM trial produces exactly the summary keys and per-step series of a point-mass
+    trial, every metric finite, the lift of the plan (15-19 cm), a filter that tracks the
+    deformable body's CoG (d-bar < 1.5 cm), and the F/T force of the body, not of a point
+    mass: catches a backend that drops outputs or returns the point-mass truth."""
+    fem = run_trial(make_cfg("dynamics=fem", "trials=1"), 0)
+    pm = run_trial(make_cfg("trials=1"), 0)
+    truth, meas, trace, summary, per_step = fem
+    assert set(summary) == set(pm[3]) and set(per_step) == set(pm[4])
+    for k, v in per_step.items():
+        assert v.shape == pm[4][k].shape, k
+    metrics = ("ospa_pct", "atcd_pct", "mean_error_cm", "rmse_cm", "nees", "set_distance_pct")
+    assert all(np.isfinite(summary[m]) for m in metrics)
+    assert 15 < (truth.cog[-1, 2] - truth.cog[0, 2]) * 100 < 19
+    assert summary["mean_error_cm"] < 1.5
+    M = truth.meat.mass
+    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
+                               atol=1e-8 * M * 9.81)
+    assert np.abs(truth.force - pm[0].force).max() > 1e-3  # a different body, not a copy
 
 
 def uniaxial_modulus(cls, meat, n=5):

@@ -27,28 +27,121 @@ def setup(make_cfg, name, *ov, trial=0):
     return cfg, truth, meas, filt, model, m0, P0, rngs
 
 
+CLEAN = ("loss=0.2", "sensor.p_detect=1.0", "sensor.clutter_rate=0")
+CLUTTER = ("loss=0.2", "sensor.clutter_rate=1.0")
+
+
+def assert_spd(C):
+    np.testing.assert_allclose(C, np.swapaxes(C, -1, -2), atol=1e-15)
+    assert (np.linalg.eigvalsh(C) > 0).all()
+
+
 @pytest.mark.parametrize("name", ALL)
-def test_contract(make_cfg, name):
-    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, "loss=0.2", "sensor.clutter_rate=1.0")
+def test_contract_estimate_at_every_step_it_is_due(make_cfg, name):
+    """Without clutter and with p_D = 1 one estimate is due at every step, lost steps
+    included (the prediction is carried forward): catches a filter that drops its estimate,
+    reports several, or returns covariances that are not SPD. Same numbers twice
+    (determinism). With clutter, an estimate at >= 95 % of the steps whose true observation
+    arrived (PHD-HA's Sage-Husa R is allowed its known overconfidence, not more)."""
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, *CLEAN)
     trace = run_filter(filt, model, meas, m0, P0, np.random.default_rng(5))
     n = meas.available.size
     assert trace.est.shape[0] == n and trace.est.shape[2] == 3
     assert trace.est_cov.shape == (n, 3, 3) and trace.ref.shape == (n, 3)
-    have = trace.n_est > 0
-    assert have.mean() > 0.5
-    C = trace.est_cov[have]
-    np.testing.assert_allclose(C, np.swapaxes(C, 1, 2), atol=1e-15)
-    assert (np.linalg.eigvalsh(C) > 0).all()
-    assert np.isfinite(trace.est[have, 0]).all()
+    assert (trace.n_est == 1).all()
+    assert np.isfinite(trace.first).all()
+    assert_spd(trace.est_cov)
+    err = np.linalg.norm(trace.first - truth.cog[1:], axis=1)
+    assert np.median(err) < 0.03  # it tracks the cut, not just any point
     again = run_filter(filt, model, meas, m0, P0, np.random.default_rng(5))
-    np.testing.assert_array_equal(np.nan_to_num(trace.est), np.nan_to_num(again.est))
-    # Internal mixture / particle / existence weights are never negative.
+    np.testing.assert_array_equal(trace.est, again.est)
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, *CLUTTER)
+    trace = run_filter(filt, model, meas, m0, P0, np.random.default_rng(5))
+    due = meas.available & meas.detected
+    assert (trace.n_est[due] > 0).mean() >= 0.95
+    have = trace.n_est > 0
+    assert_spd(trace.est_cov[have])
+
+
+def gm_invariant(filt, state, clean):
+    """GM-PHD family: weights >= 0, sorted heaviest first, at most max_components; one
+    target, p_D = 1, no clutter: the intensity integrates to exactly one target."""
+    gm = state.phd.gm if hasattr(state, "phd") else state.gm
+    phd = filt.phd if hasattr(filt, "phd") else filt
+    assert (gm.weights >= 0).all() and (np.diff(gm.weights) <= 0).all()
+    assert gm.size <= phd.max_components
+    assert_spd(gm.covs)
+    if clean:
+        assert gm.weights.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+def lmb_invariant(filt, state, clean):
+    """LMB: existence probabilities in [0, 1], each track density a normalised mixture;
+    clean: the one track exists with probability 1 (no birth is added)."""
+    for t in state.tracks:
+        assert 0.0 <= t.r <= 1.0
+        assert t.gm.weights.sum() == pytest.approx(1.0, abs=1e-12)
+        assert_spd(t.gm.covs)
+    if clean:
+        assert [t.r for t in state.tracks] == [pytest.approx(1.0, abs=1e-12)]
+
+
+def tpmbm_invariant(filt, state, clean):
+    """TPMBM: global hypothesis weights sum to one, existence in [0, 1], at most
+    max_hypotheses; clean: a single Bernoulli with r = 1 in the best hypothesis. The joint
+    covariance of a trajectory window is only PSD (Q = q B B^T has rank 3, so consecutive
+    states are exactly related in the other directions); the last state's is SPD."""
+    w = np.exp([h.log_w for h in state.hyps])
+    assert w.sum() == pytest.approx(1.0, abs=1e-12) and len(state.hyps) <= filt.max_hypotheses
+    for h in state.hyps:
+        for b in h.berns:
+            assert 0.0 <= b.r <= 1.0
+            np.testing.assert_array_equal(b.P, b.P.T)
+            assert np.linalg.eigvalsh(b.P).min() >= -1e-12 * np.abs(b.P).max()
+            assert_spd(b.P[-6:, -6:][None])
+    if clean:
+        assert [b.r for b in state.hyps[0].berns] == [pytest.approx(1.0, abs=1e-12)]
+
+
+def smc_invariant(filt, state, clean):
+    """SMC-PHD: after a resampling step the particle count is rho * max(1, round(mass)) and
+    the weights are equal; clean: the mass (expected target number) is one."""
+    assert (state.w >= 0).all() and state.X.shape == (state.w.size, 6)
+    mass = state.w.sum()
+    if np.ptp(state.w) == 0:  # resampled
+        assert state.w.size == filt.particles * max(1, int(round(mass)))
+    if clean:
+        assert mass == pytest.approx(1.0, abs=1e-9)
+
+
+def gauss_invariant(filt, state, clean):
+    """Single-Gaussian filters: one SPD covariance; the velocity never jumps to NaN."""
+    assert_spd(state.P[None])
+    assert np.isfinite(state.m).all()
+
+
+INVARIANTS = {"gm_phd": gm_invariant, "stb_phd": gm_invariant, "phd_ha": gm_invariant,
+              "lmb": lmb_invariant, "tpmbm": tpmbm_invariant, "smc_phd": smc_invariant,
+              "kf": gauss_invariant, "ukf": gauss_invariant, "starting_point": gauss_invariant}
+
+
+def test_every_filter_has_an_invariant():
+    """A new filter must say which of its own invariants the contract checks."""
+    assert set(INVARIANTS) == set(ALL)
+
+
+@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("ov", [CLEAN, CLUTTER], ids=["clean", "clutter"])
+def test_filter_specific_invariant_every_step(make_cfg, name, ov):
+    """Step the filter from Python and check its own invariant after every step: catches
+    negative weights, unnormalised hypotheses or existences, a wrong particle count, and a
+    clean single-target intensity that does not integrate to one."""
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, *ov)
     s = filt.init(m0, P0, np.random.default_rng(5))
     u = control_input(meas.force, model.mass)
-    for k in range(20):
+    for k in range(60):
         s, _ = filt.step(s, u[k] if meas.available[k] else None, meas.observations(k))
-        for w in weights_of(s):
-            assert (np.asarray(w) >= 0).all()
+        INVARIANTS[name](filt, s, ov is CLEAN)
 
 
 @pytest.mark.parametrize("ov", [("loss=0.2", "sensor.clutter_rate=1.0"),
@@ -71,31 +164,18 @@ def test_compiled_stream_loop_equals_stepping(make_cfg, name, ov):
     assert np.isnan(fast.est[fast.n_est == 0]).all()
 
 
-def weights_of(state):
-    """Every array of weights / existence probabilities a filter state holds."""
-    for name in ("gm", "phd"):
-        if hasattr(state, name):
-            yield from weights_of(getattr(state, name))
-    if hasattr(state, "weights"):
-        yield state.weights
-    if hasattr(state, "w"):
-        yield state.w
-    if hasattr(state, "tracks"):
-        yield [t.r for t in state.tracks]
-    if hasattr(state, "hyps"):
-        yield [b.r for h in state.hyps for b in h.berns]
-
-
 @pytest.mark.parametrize("name", ALL)
-def test_total_loss_for_1000_steps(make_cfg, name):
+def test_total_loss_for_1000_steps_keeps_the_estimate_and_grows_uncertainty(make_cfg, name):
+    """1,000 lost steps in a row: the estimate is still there (one, finite), its covariance
+    SPD and far wider than the prior. Catches a filter that drops its estimate during an
+    outage, lets its covariance overflow to inf/NaN, or shrinks it without data."""
     cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name)
     s = filt.init(m0, P0, np.random.default_rng(1))
-    out = None
     for _ in range(1000):
         s, out = filt.step(s, None, np.zeros((0, 3)))
-    if out.est.shape[0]:
-        assert np.isfinite(out.est).all() and np.isfinite(out.est_cov).all()
-        assert (np.linalg.eigvalsh(out.est_cov) > 0).all()
+    assert out.est.shape == (1, 3) and np.isfinite(out.est).all()
+    assert_spd(out.est_cov)
+    assert np.trace(out.est_cov) > 100 * np.trace(P0[:3, :3])
 
 
 @pytest.mark.parametrize("name", ALL)

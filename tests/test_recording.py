@@ -111,12 +111,28 @@ def test_bag_without_the_named_topic(tmp_path):
 
 
 def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
+    """Rows 20 on are 13 ms off the grid: with resample every grid point between two rows
+    less than 1.5 tau apart is the linear interpolation of its neighbours (checked here
+    against np.interp of the raw columns), and only the grid points without such a pair
+    are lost. Catches a resampler that drops, shifts or nearest-neighbours the samples."""
     path = write_variant(tmp_path, shift_time, "irregular.csv")
+    raw = pd.read_csv(path)
     truth, meas, trace, summary, _ = run_trial(make_cfg("source=recording", f"recording.path={path}",
                                                         "recording.resample=true"), 0)
+    t_raw = raw["time"].to_numpy()
+    t0 = float(raw["prior_t"].iloc[0])
+    grid = t0 + 0.05 * (np.arange(meas.available.size) + 1)
+    i = np.searchsorted(t_raw, grid - 1e-9)
+    exact = (i < t_raw.size) & np.isclose(t_raw[np.minimum(i, t_raw.size - 1)], grid, atol=1e-9, rtol=0)
+    inside = (i > 0) & (i < t_raw.size)
+    gap = np.where(inside, t_raw[np.minimum(i, t_raw.size - 1)] - t_raw[np.maximum(i - 1, 0)], np.inf)
+    expect_avail = exact | (inside & (gap < 1.5 * 0.05))
+    np.testing.assert_array_equal(meas.available, expect_avail)
+    assert meas.available.mean() > 0.9  # interpolated, not dropped
+    for j, col in enumerate(("fx", "fy", "fz")):
+        want = np.interp(grid, t_raw, raw[col].to_numpy())
+        np.testing.assert_allclose(meas.force[meas.available, j], want[meas.available], rtol=1e-12)
     assert np.isfinite(summary["ospa_pct"])
-    # The 13 ms shift moves the later rows off the grid: they are interpolated, not dropped.
-    assert meas.available.mean() > 0.9
 
 
 def test_recording_without_truth_gives_estimates_and_marks_metrics_unavailable(tmp_path):
@@ -162,7 +178,26 @@ def test_tare_removes_the_sensor_bias(tmp_path, make_cfg):
     np.testing.assert_allclose(np.nan_to_num(b.first), np.nan_to_num(a.first), atol=1e-9)
 
 
-def test_sample_recordings_are_the_export_of_a_simulated_trial():
-    df = pd.read_csv(DATA / "synthetic_grasp.csv")
-    assert set(COG + TRUE) <= set(df.columns)
+def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
+    """scripts/make_sample_recordings.py, re-run into a temporary folder, writes the
+    committed sample files (every number of the CSV, the Parquet and the bag read back, to
+    1e-12 relative: BLAS kernels differ by CPU in the last bits): catches a sample that is
+    stale or was not made by the simulator and `stbphd export`."""
+    import runpy
+
+    script = DATA.parent.parent / "scripts" / "make_sample_recordings.py"
+    runpy.run_path(str(script), run_name="sample")["main"](tmp_path)
+    same = {"check_exact": False, "rtol": 1e-12, "atol": 1e-15}
+    for name in ("synthetic_grasp.csv", "synthetic_grasp_no_truth.csv", "synthetic_grasp_wrench_only.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / name), pd.read_csv(DATA / name), **same)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "synthetic_grasp.parquet"),
+                                  pd.read_parquet(DATA / "synthetic_grasp.parquet"), **same)
+    from stbphd_cli.recording import read_bag
+
+    from omegaconf import OmegaConf
+
+    rc = OmegaConf.create({"wrench_topic": "/ft_sensor/wrench", "cog_topic": "/cog", "truth_topic": "/cog_truth"})
+    pd.testing.assert_frame_equal(read_bag(tmp_path / "synthetic_grasp_bag", rc),
+                                  read_bag(DATA / "synthetic_grasp_bag", rc), **same)
+    assert set(COG + TRUE) <= set(pd.read_csv(DATA / "synthetic_grasp.csv").columns)
     assert "SYNTHETIC" in (DATA / "README.md").read_text()

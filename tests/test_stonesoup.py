@@ -11,7 +11,7 @@ ss = pytest.importorskip("stonesoup")
 from stonesoup.metricgenerator.ospametric import GOSPAMetric  # noqa: E402
 from stonesoup.types.array import StateVector  # noqa: E402
 from stonesoup.types.state import State  # noqa: E402
-from stonesoup_ref import stonesoup_gm_phd  # noqa: E402
+from stbphd_cli.crosscheck import stonesoup_gm_phd  # noqa: E402
 
 from stbphd_cli.filters.base import run_filter  # noqa: E402
 from stbphd_cli.metrics import gospa  # noqa: E402

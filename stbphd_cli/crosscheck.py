@@ -1,5 +1,6 @@
-"""Stone Soup's GM-PHD on our CoG model: the reference for the cross-check test and the
-benchmark (Stone Soup is a test-only extra, never a dependency of the package)."""
+"""Stone Soup's GM-PHD on our CoG model: the reference for the cross-check test
+(tests/test_stonesoup.py) and the benchmark (scripts/bench_filters.py). Stone Soup is the
+`[crosscheck]` extra: only those two import this module, never the rest of the package."""
 
 import datetime
 
