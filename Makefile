@@ -20,6 +20,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 reproduce: $(STAMP)
 	$(BIN)/stbphd reproduce $(ARGS)

@@ -1,1 +1,1 @@
-"""The Hydra configs, shipped in the wheel as stbphd_cli.conf (found through importlib.resources)."""
+"""The Hydra configs, shipped in the wheel as stbphd_cli.conf (found via importlib.resources)."""

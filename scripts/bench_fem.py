@@ -27,25 +27,32 @@ from hydra import compose, initialize_config_dir
 from threadpoolctl import threadpool_limits
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
-from stbphd_cli.gripper import build_plan
-from stbphd_cli.meat import build_meat
+from stbphd_cli.sim.gripper import build_plan
+from stbphd_cli.sim.meat import build_meat
 from stbphd_cli.registry import DYNAMICS
-from stbphd_cli.scenario import integrate, trial_rngs
+from stbphd_cli.sim.scenario import integrate, trial_rngs
 
 backend, nodes, cache, mode = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 register_configs()
 with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-    cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}", f"dynamics.cache_dir={cache}", f"dynamics.mode={mode}"])
+    cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}",
+                                       f"dynamics.cache_dir={cache}", f"dynamics.mode={mode}"])
 rngs = trial_rngs(0, 0)
 meat = build_meat(cfg.meat, rngs["meat"])
 plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
 cls = DYNAMICS.get(backend)
 with threadpool_limits(int(sys.argv[5])):
-    t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); cold = time.perf_counter() - t0
-    t0 = time.perf_counter(); b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"]); warm = time.perf_counter() - t0
-    t0 = time.perf_counter(); integrate(b, plan, meat); trial = time.perf_counter() - t0
-print(json.dumps({"nodes": nodes, "elements": (nodes - 1) ** 3, "dof": 3 * nodes**3, "setup_s": cold,
-                  "cached_setup_s": warm, "trial_s": trial,
+    t0 = time.perf_counter()
+    b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"])
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"])
+    warm = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    integrate(b, plan, meat)
+    trial = time.perf_counter() - t0
+print(json.dumps({"nodes": nodes, "elements": (nodes - 1) ** 3, "dof": 3 * nodes**3,
+                  "setup_s": cold, "cached_setup_s": warm, "trial_s": trial,
                   "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
@@ -55,15 +62,27 @@ def main() -> None:
     ap.add_argument("--nodes", type=int, nargs="+", default=[7, 9, 11, 16])
     ap.add_argument("--backend", nargs="+", default=["fem", "lattice"])
     ap.add_argument("--mode", nargs="+", default=["full", "reduced"])
-    ap.add_argument("--threads", type=int, nargs="+", default=[1],
-                    help="BLAS/CHOLMOD thread counts to measure (threadpoolctl)")
-    ap.add_argument("--repeats", type=int, default=1,
-                    help="fresh processes (and caches) per row; the table shows medians")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        nargs="+",
+        default=[1],
+        help="BLAS/CHOLMOD thread counts to measure (threadpoolctl)",
+    )
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="fresh processes (and caches) per row; the table shows medians",
+    )
     args = ap.parse_args()
     from stbphd_cli.dynamics.sparse import have_cholmod
 
     print(f"sparse Cholesky: {'CHOLMOD' if have_cholmod() else 'scipy splu (no CHOLMOD)'}\n")
-    print("| backend | mode | threads | nodes | elements | DOF | set-up s | cached set-up s | 100-step trial ms | peak MiB |")
+    print(
+        "| backend | mode | threads | nodes | elements | DOF | set-up s | cached set-up s | "
+        "100-step trial ms | peak MiB |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for be in args.backend:
         for mode in args.mode:
@@ -73,20 +92,37 @@ def main() -> None:
                     reps = []
                     for _ in range(args.repeats):
                         with tempfile.TemporaryDirectory() as cache:
-                            out = subprocess.run([sys.executable, "-c", CHILD, be, str(n), cache, mode, str(th)],
-                                                 capture_output=True, text=True, check=True).stdout
+                            out = subprocess.run(
+                                [sys.executable, "-c", CHILD, be, str(n), cache, mode, str(th)],
+                                capture_output=True,
+                                text=True,
+                                check=True,
+                            ).stdout
                         reps.append(json.loads(out.strip().splitlines()[-1]))
                     r = {k: float(np.median([x[k] for x in reps])) for k in reps[0]}
                     rows.append(r)
-                    spread = (f" ({min(x['setup_s'] for x in reps):.1f}-{max(x['setup_s'] for x in reps):.1f})"
-                              if len(reps) > 1 else "")
-                    print(f"| {be} | {mode} | {th} | {n}^3 | {r['elements']:.0f} | {r['dof']:.0f} | "
-                          f"{r['setup_s']:.2f}{spread} | {r['cached_setup_s']:.2f} | {r['trial_s'] * 1e3:.1f} | "
-                          f"{r['peak_mib']:.0f} |", flush=True)
+                    spread = (
+                        f" ({min(x['setup_s'] for x in reps):.1f}-"
+                        f"{max(x['setup_s'] for x in reps):.1f})"
+                        if len(reps) > 1
+                        else ""
+                    )
+                    print(
+                        f"| {be} | {mode} | {th} | {n}^3 | {r['elements']:.0f} | {r['dof']:.0f} | "
+                        ""
+                        f"{r['setup_s']:.2f}{spread} | {r['cached_setup_s']:.2f} | "
+                        f"{r['trial_s'] * 1e3:.1f} | "
+                        f"{r['peak_mib']:.0f} |",
+                        flush=True,
+                    )
                 e = np.log([r["elements"] for r in rows])
                 t = np.log([r["trial_s"] for r in rows])
                 slope = np.polyfit(e, t, 1)[0] if len(rows) > 1 else float("nan")
-                print(f"| {be} | {mode} | {th} | fitted: trial time ~ elements^{slope:.2f} | | | | | | |", flush=True)
+                print(
+                    f"| {be} | {mode} | {th} | fitted: trial time ~ elements^{slope:.2f} "
+                    "| | | | | | |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -17,9 +17,10 @@ from threadpoolctl import threadpool_limits
 
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
-from stbphd_cli.filters.base import run_filter
+from stbphd_cli.filters import run_filter
 from stbphd_cli.run import warm_up
-from stbphd_cli.scenario import sense, simulate, trial_rngs
+from stbphd_cli.sim.scenario import simulate, trial_rngs
+from stbphd_cli.sim.sensors import sense
 from stbphd_cli.trial import build_filter, prior, run_trial
 
 
@@ -33,8 +34,8 @@ def main() -> None:
         cfg = compose("config", overrides=args.overrides)
     rngs = trial_rngs(0, 0)
     truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
-    filt, model = build_filter(cfg, truth.meat.mass)
+    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
+    filt, model = build_filter(cfg, truth.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     n = meas.available.size
     warm_up(cfg)  # loads the compiled kernels
@@ -46,10 +47,14 @@ def main() -> None:
         run_trial(cfg, r)
         trial_ms.append((time.perf_counter() - t0) * 1e3)
     print(f"filter={cfg.filter.name} steps={n} repeats={args.repeats}")
-    print(f"predict+update per step: median {statistics.median(step_us):.1f} us "
-          f"(min {min(step_us):.1f}, max {max(step_us):.1f})   target <= 50 us")
-    print(f"full trial with metrics: median {statistics.median(trial_ms):.1f} ms "
-          f"(min {min(trial_ms):.1f}, max {max(trial_ms):.1f})   target <= 50 ms")
+    print(
+        f"predict+update per step: median {statistics.median(step_us):.1f} us "
+        f"(min {min(step_us):.1f}, max {max(step_us):.1f})   target <= 50 us"
+    )
+    print(
+        f"full trial with metrics: median {statistics.median(trial_ms):.1f} ms "
+        f"(min {min(trial_ms):.1f}, max {max(trial_ms):.1f})   target <= 50 ms"
+    )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Benchmark every registered filter on one measurement stream, and our GM-PHD / STB-PHD
 against Stone Soup's GM-PHD measured in the same run.
 
-Prints a Markdown table: median filter time per step on a loss-free stream (of --repeats runs of the whole
-100-step stream, timed round-robin across the filters; kernels warmed up first), without clutter and with 3 clutter points per
-scan. Targets (issue 4): ours <= 1/50 of Stone Soup's time without clutter, <= 1/20 with.
+Prints a Markdown table: median filter time per step on a loss-free stream (of --repeats runs
+of the whole 100-step stream, timed round-robin across the filters; kernels warmed up first),
+without clutter and with 3 clutter points per scan. Targets (issue 4): ours <= 1/50 of Stone
+Soup's time without clutter, <= 1/20 with.
 
     .venv/bin/python scripts/bench_filters.py [--repeats 7]
 Stone Soup comes from the test-only extra: pip install -e '.[crosscheck]'.
@@ -20,21 +21,23 @@ from threadpoolctl import threadpool_limits
 
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
-from stbphd_cli.filters.base import run_filter
+from stbphd_cli.filters import run_filter
 from stbphd_cli.registry import FILTERS
 from stbphd_cli.run import warm_up
-from stbphd_cli.scenario import sense, simulate, trial_rngs
+from stbphd_cli.sim.scenario import simulate, trial_rngs
+from stbphd_cli.sim.sensors import sense
 from stbphd_cli.trial import build_filter, prior
-
 
 
 def stream(clutter: float, name: str):
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("config", overrides=[f"filter={name}", f"sensor.clutter_rate={clutter}", "loss=0"])
+        cfg = compose(
+            "config", overrides=[f"filter={name}", f"sensor.clutter_rate={clutter}", "loss=0"]
+        )
     rngs = trial_rngs(0, 0)
     truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
-    filt, model = build_filter(cfg, truth.meat.mass)
+    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
+    filt, model = build_filter(cfg, truth.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     return cfg, filt, model, meas, m0, P0
 
@@ -54,13 +57,26 @@ def main() -> None:
         for name in FILTERS.names():
             cfg, filt, model, meas, m0, P0 = stream(clutter, name)
             warm_up(cfg)
-            runs[name] = (lambda f=filt, mo=model, me=meas, a=m0, b=P0: run_filter(f, mo, me, a, b), meas.available.size)
+            runs[name] = (
+                lambda f=filt, mo=model, me=meas, a=m0, b=P0: run_filter(f, mo, me, a, b),
+                meas.available.size,
+            )
         if stonesoup_gm_phd is not None:
             cfg, filt, model, meas, m0, P0 = stream(clutter, "gm_phd")
             runs["stonesoup_gm_phd"] = (
                 lambda f=filt, mo=model, me=meas, a=m0, b=P0: stonesoup_gm_phd(
-                    mo, me, a, b, f.p_detect, f.kappa, f.merge_threshold, f.max_components, f.prune_threshold),
-                meas.available.size)
+                    mo,
+                    me,
+                    a,
+                    b,
+                    f.p_detect,
+                    f.kappa,
+                    f.merge_threshold,
+                    f.max_components,
+                    f.prune_threshold,
+                ),
+                meas.available.size,
+            )
         for fn, _ in runs.values():
             fn()
         # Round-robin: every filter (and Stone Soup) is timed once per round, so a change of

@@ -11,14 +11,14 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 from filelock import FileLock
+
+from stbphd_cli.io import atomic_write
 
 log = logging.getLogger("stbphd")
 CHECKSUM = "__sha256__"
@@ -56,18 +56,17 @@ def load_entry(path: Path) -> dict[str, np.ndarray] | None:
 
 def save_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """Write-then-rename: readers see the old entry or the complete new one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: str) -> None:
         with open(tmp, "wb") as f:
             np.savez(f, **arrays, **{CHECKSUM: np.array(_checksum(arrays))})
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+
+    atomic_write(path, write)
 
 
-def cached(cache_dir: Path, key: dict, build: Callable[[], dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+def cached(
+    cache_dir: Path, key: dict, build: Callable[[], dict[str, np.ndarray]]
+) -> dict[str, np.ndarray]:
     """The entry for `key`, built (once, whoever asks concurrently) if missing or invalid."""
     path = entry_path(cache_dir, key)
     arrays = load_entry(path)

@@ -100,16 +100,24 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                     group = os.path.dirname(e.missing_cfg_file or "")
                     name = os.path.basename(e.missing_cfg_file or "")
                     if group and e.options:
-                        return (f"{group}={name}: unknown option; available: "
-                                f"{', '.join(sorted(e.options))}")
+                        return (
+                            f"{group}={name}: unknown option; available: "
+                            f"{', '.join(sorted(e.options))}"
+                        )
                     return _one_line(e)
                 if errors:
                     where = f" (job {' '.join(job)})" if multirun else ""
                     return "; ".join(errors) + where
-                if cfg.source.name == "recording":
-                    from stbphd_cli.recording import load
+                if cfg.source.name == "recording":  # RecordingError: the file's problem, one line
+                    from stbphd_cli.recordings.readers import load
+                    from stbphd_cli.sim.meat import mass_and_volume
 
-                    load(cfg.recording, cfg)  # RecordingError: the file's problem, on one line
+                    load(
+                        cfg.recording,
+                        float(cfg.tau),
+                        mass_and_volume(cfg.meat)[0],
+                        float(cfg.meat.initial_speed_cm_s),
+                    )
     except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
         return _one_line(e)
     return None
@@ -145,13 +153,18 @@ def run(argv: list[str]) -> int:
 def export(argv: list[str]) -> int:
     import argparse
 
-    from stbphd_cli.export import FORMATS, bag_overrides
-    from stbphd_cli.export import export as write
-    from stbphd_cli.recording import RecordingError
+    from stbphd_cli.recordings.export import FORMATS, bag_overrides
+    from stbphd_cli.recordings.export import export as write
+    from stbphd_cli.recordings.readers import RecordingError
 
-    ap = argparse.ArgumentParser(prog="stbphd export", description="Write one trial of a simulated "
-                                 "run as a recording (schema: docs/recordings.md).")
-    ap.add_argument("run_dir", type=Path, help="a run directory holding trials.parquet and summary.parquet")
+    ap = argparse.ArgumentParser(
+        prog="stbphd export",
+        description="Write one trial of a simulated "
+        "run as a recording (schema: docs/recordings.md).",
+    )
+    ap.add_argument(
+        "run_dir", type=Path, help="a run directory holding trials.parquet and summary.parquet"
+    )
     ap.add_argument("--trial", type=int, default=0)
     ap.add_argument("--format", choices=FORMATS, default="csv")
     ap.add_argument("--out", type=Path, required=True, help="output file (a bag: a folder)")
@@ -160,8 +173,12 @@ def export(argv: list[str]) -> int:
         out = write(args.run_dir, args.trial, args.format, args.out)
         print(f"wrote {out}")
         if args.format == "rosbag":
-            print("run it with: stbphd run source=recording recording.path=" + str(out) + " "
-                  + " ".join(bag_overrides(args.run_dir, args.trial)))
+            print(
+                "run it with: stbphd run source=recording recording.path="
+                + str(out)
+                + " "
+                + " ".join(bag_overrides(args.run_dir, args.trial))
+            )
     except RecordingError as e:
         return fail(str(e))
     except ImportError:
@@ -173,12 +190,20 @@ def report(argv: list[str]) -> int:
     import argparse
     import logging
 
-    from stbphd_cli.report import write_report
+    from stbphd_cli.report.write import write_report
 
-    ap = argparse.ArgumentParser(prog="stbphd report", description="Our numbers beside the paper's: "
-                                 "Tables 3, 4, 5 and 7 as Markdown and CSV, figures, and report.md.")
-    ap.add_argument("run_dirs", nargs="*", type=Path, default=[Path("outputs")],
-                    help="where to look for runs (default: outputs/)")
+    ap = argparse.ArgumentParser(
+        prog="stbphd report",
+        description="Our numbers beside the paper's: "
+        "Tables 3, 4, 5 and 7 as Markdown and CSV, figures, and report.md.",
+    )
+    ap.add_argument(
+        "run_dirs",
+        nargs="*",
+        type=Path,
+        default=[Path("outputs")],
+        help="where to look for runs (default: outputs/)",
+    )
     ap.add_argument("--out", type=Path, default=Path("outputs/report"))
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
@@ -198,10 +223,15 @@ def reproduce(argv: list[str]) -> int:
     import importlib.util
     import subprocess
 
-    ap = argparse.ArgumentParser(prog="stbphd reproduce", description="Run experiment=table3, table4, "
-                                 "table5 and table7 (in parallel where the joblib launcher is installed), "
-                                 "then `stbphd report outputs/reproduce`. Re-running resumes.")
-    ap.add_argument("--trials", type=int, default=None, help="override every experiment's trial count")
+    ap = argparse.ArgumentParser(
+        prog="stbphd reproduce",
+        description="Run experiment=table3, table4, "
+        "table5 and table7 (in parallel where the joblib launcher is installed), "
+        "then `stbphd report outputs/reproduce`. Re-running resumes.",
+    )
+    ap.add_argument(
+        "--trials", type=int, default=None, help="override every experiment's trial count"
+    )
     ap.add_argument("--jobs", type=int, default=2, help="parallel jobs with the joblib launcher")
     args, extra = ap.parse_known_args(argv)
     launcher = []
@@ -209,12 +239,24 @@ def reproduce(argv: list[str]) -> int:
         launcher = ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     trials = [f"trials={args.trials}"] if args.trials else []
     for name in ("table3", "table4", "table5", "table7"):
-        cmd = [sys.executable, "-m", "stbphd_cli", "run", "-m", f"experiment={name}", "progress=false",
-               *trials, *launcher, *extra]
+        cmd = [
+            sys.executable,
+            "-m",
+            "stbphd_cli",
+            "run",
+            "-m",
+            f"experiment={name}",
+            "progress=false",
+            *trials,
+            *launcher,
+            *extra,
+        ]
         print(f"stbphd reproduce: {name}", file=sys.stderr)
         rc = subprocess.call(cmd)
         if rc:
-            return fail(f"experiment {name} failed (exit {rc}); fix it and re-run: finished jobs are kept")
+            return fail(
+                f"experiment {name} failed (exit {rc}); fix it and re-run: finished jobs are kept"
+            )
     return report(["outputs/reproduce", "--out", "outputs/report"])
 
 

@@ -20,7 +20,7 @@ from stonesoup.types.state import State, TaggedWeightedGaussianState
 from stonesoup.updater.kalman import KalmanUpdater
 from stonesoup.updater.pointprocess import PHDUpdater
 
-from stbphd_cli.scenario import control_input
+from stbphd_cli.streams import control_input
 
 
 class FixedLinear(LinearGaussianTransitionModel):
@@ -53,7 +53,10 @@ class UncappedReducer(GaussianMixtureReducer):
         return TaggedWeightedGaussianState(
             state_vector=component_1.mean * w1 + component_2.mean * w2,
             covar=component_1.covar * w1 + component_2.covar * w2 + d * d.T * w1 * w2,
-            weight=w, tag=component_1.tag, timestamp=component_1.timestamp)
+            weight=w,
+            tag=component_1.tag,
+            timestamp=component_1.timestamp,
+        )
 
 
 def stonesoup_gm_phd(model, meas, m0, P0, p_d, kappa, merge, cap, prune, cap_weights=True):
@@ -62,28 +65,41 @@ def stonesoup_gm_phd(model, meas, m0, P0, p_d, kappa, merge, cap, prune, cap_wei
     filter with the uncapped Vo & Ma merge (UncappedReducer)."""
     t0 = datetime.datetime(2026, 1, 1)
     dt = datetime.timedelta(seconds=model.tau)
-    predictor = KalmanPredictor(FixedLinear(F=model.F, Q=model.Q),
-                                control_model=LinearControlModel(control_matrix=model.B,
-                                                                 control_noise=np.zeros((3, 3))))
+    predictor = KalmanPredictor(
+        FixedLinear(F=model.F, Q=model.Q),
+        control_model=LinearControlModel(control_matrix=model.B, control_noise=np.zeros((3, 3))),
+    )
     mm = LinearGaussian(ndim_state=6, mapping=(0, 1, 2), noise_covar=model.R)
     updater = KalmanUpdater(mm)
     hyp = GaussianMixtureHypothesiser(
         DistanceHypothesiser(predictor, updater, measure=Mahalanobis(), missed_distance=1e9),
-        order_by_detection=True)
+        order_by_detection=True,
+    )
     phd = PHDUpdater(updater, clutter_spatial_density=kappa, prob_detection=p_d, prob_survival=1.0)
-    reducer = (GaussianMixtureReducer if cap_weights else UncappedReducer)(prune_threshold=prune, merge_threshold=merge,
-                                     max_number_components=cap)
-    comps = [TaggedWeightedGaussianState(StateVector(m0), CovarianceMatrix(P0), weight=1.0, tag="t",
-                                         timestamp=t0)]
+    reducer = (GaussianMixtureReducer if cap_weights else UncappedReducer)(
+        prune_threshold=prune, merge_threshold=merge, max_number_components=cap
+    )
+    comps = [
+        TaggedWeightedGaussianState(
+            StateVector(m0), CovarianceMatrix(P0), weight=1.0, tag="t", timestamp=t0
+        )
+    ]
     u = control_input(meas.force, model.mass)
     out = []
     for k in range(meas.available.size):
         t = t0 + (k + 1) * dt
-        dets = {Detection(StateVector(z), timestamp=t, measurement_model=mm) for z in meas.observations(k)}
-        hypotheses = hyp.hypothesise(comps, dets, t, control_input=State(StateVector(u[k]), timestamp=t))
+        dets = {
+            Detection(StateVector(z), timestamp=t, measurement_model=mm)
+            for z in meas.observations(k)
+        }
+        hypotheses = hyp.hypothesise(
+            comps, dets, t, control_input=State(StateVector(u[k]), timestamp=t)
+        )
         upd = phd.update(hypotheses)
         comps = list(reducer.reduce(list(upd)))
         best = max(comps, key=lambda c: c.weight, default=None)
         ok = best is not None and best.weight > 0.5
-        out.append(np.asarray(best.state_vector, dtype=float).ravel()[:3] if ok else np.full(3, np.nan))
+        out.append(
+            np.asarray(best.state_vector, dtype=float).ravel()[:3] if ok else np.full(3, np.nan)
+        )
     return np.array(out)

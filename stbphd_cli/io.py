@@ -1,41 +1,66 @@
-"""Parquet output, written atomically, with the resolved config in the key-value metadata."""
+"""Files written atomically (a temporary sibling, then a rename: a crash never leaves a
+half-written file under the final name), and Parquet with the resolved config in its
+key-value metadata."""
 
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
-
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
+from typing import TYPE_CHECKING, Callable
 
 from stbphd_cli import __version__
 
+UMASK = os.umask(0o022)
+os.umask(UMASK)  # read once: the process's file-creation mask
 
-def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
-    """Write `df` to `path` via a temporary file in the same directory and an atomic rename,
-    so a crash never leaves a half-written file under the final name."""
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta.update({
-        b"stbphd.config": config_yaml.encode(),
-        b"stbphd.config_hash": config_hash.encode(),
-        b"stbphd.version": __version__.encode(),
-    })
-    table = table.replace_schema_metadata(meta)
+if TYPE_CHECKING:  # pandas and pyarrow load lazily: `stbphd --help` should not wait for them
+    import pandas as pd
+
+
+def atomic_write(path: Path, write: Callable[[str], None]) -> Path:
+    """Call write(tmp) on a temporary file beside `path`, then rename it to `path`; the
+    temporary file is removed if write fails. Returns path."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        pq.write_table(table, tmp)
+        write(tmp)
+        os.chmod(tmp, 0o666 & ~UMASK)  # mkstemp makes it 0600; the file gets the usual mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+
+
+def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
+    """`df` to `path` atomically, with the config, its hash and the package version in the
+    Parquet metadata (stbphd.config, stbphd.config_hash, stbphd.version)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta.update(
+        {
+            b"stbphd.config": config_yaml.encode(),
+            b"stbphd.config_hash": config_hash.encode(),
+            b"stbphd.version": __version__.encode(),
+        }
+    )
+    table = table.replace_schema_metadata(meta)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def read_metadata(path: Path) -> dict[str, str]:
     """The stbphd.* key-value metadata of a Parquet file written by write_parquet."""
+    import pyarrow.parquet as pq
+
     meta = pq.read_schema(path).metadata or {}
     return {k.decode(): v.decode() for k, v in meta.items() if k.startswith(b"stbphd.")}

@@ -1,5 +1,7 @@
-"""Name -> implementation registries: a new filter, dynamics backend or dropout scenario is
-one module that registers itself here plus one YAML file in conf/<group>/."""
+"""Name -> implementation registries. A plugin module registers itself here with a
+decorator; `plugins.py` lists the plugin modules (this module imports none of them), so a
+new filter, dynamics backend, dropout scenario or controller is one module added there plus
+one YAML file in conf/<group>/. Parquet stores the registry name."""
 
 from __future__ import annotations
 
@@ -23,8 +25,6 @@ class Registry(Generic[T]):
         return deco
 
     def get(self, name: str) -> T:
-        if name not in self._items:
-            load_plugins()  # e.g. in a fresh launcher worker process that only unpickled the task
         try:
             return self._items[name]
         except KeyError:
@@ -33,7 +33,6 @@ class Registry(Generic[T]):
             ) from None
 
     def names(self) -> list[str]:
-        load_plugins()
         return sorted(self._items)
 
 
@@ -41,11 +40,3 @@ FILTERS: Registry = Registry("filter")
 DYNAMICS: Registry = Registry("dynamics")
 DROPOUT: Registry = Registry("dropout")
 CONTROLLERS: Registry = Registry("controller")
-
-
-def load_plugins() -> None:
-    """Import the modules that register themselves (kept explicit: no entry-point magic)."""
-    from stbphd_cli import controller, dropout  # noqa: F401
-    from stbphd_cli.dynamics import fem, point_mass  # noqa: F401
-    from stbphd_cli.filters import (gm_phd, kalman, lmb, phd_ha, smc_phd, starting_point,  # noqa: F401
-                                    stb_phd, tpmbm)

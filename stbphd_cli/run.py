@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from pathlib import Path
@@ -16,20 +17,31 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from stbphd_cli import sweep
-from stbphd_cli.dropout import stationary_loss
+from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.io import write_parquet
-from stbphd_cli.meat import mass_and_volume
-from stbphd_cli.trial import run_trial
+from stbphd_cli.sim.controller import ControllerParams
+from stbphd_cli.sim.dropout import stationary_loss
+from stbphd_cli.sim.meat import mass_and_volume
+from stbphd_cli.trial import TrialSpec, resolve, run_trial
 
 log = logging.getLogger("stbphd")
 
 # Wall-clock columns: the only ones that differ between two runs of the same command.
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
-SHOWN = (("ospa_pct", "OSPA %"), ("atcd_pct", "ATCD %"), ("mean_error_cm", "d̄ cm"),
-         ("rmse_cm", "RMSE cm"), ("track_loss", "loss frac"), ("nees", "NEES"),
-         ("compensated_fraction", "comp frac"), ("comp_time_s", "time s"),
-         ("tc_time_s", "TC time s"), ("success", "success"), ("peak_moment_nm", "peak moment N m"))
+SHOWN = (
+    ("ospa_pct", "OSPA %"),
+    ("atcd_pct", "ATCD %"),
+    ("mean_error_cm", "d̄ cm"),
+    ("rmse_cm", "RMSE cm"),
+    ("track_loss", "loss frac"),
+    ("nees", "NEES"),
+    ("compensated_fraction", "comp frac"),
+    ("comp_time_s", "time s"),
+    ("tc_time_s", "TC time s"),
+    ("success", "success"),
+    ("peak_moment_nm", "peak moment N m"),
+)
 
 
 def job_keys(cfg: DictConfig, trial: int) -> dict:
@@ -39,53 +51,82 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
     without one); mass: the cut's mass (the override, the preset, or rho0 * volume)."""
     fc = cfg.filter
     return {
-        "filter": fc.name, "family": fc.get("family", fc.name),
+        "filter": fc.name,
+        "family": fc.get("family", fc.name),
         "source": cfg.source.name if cfg.source.name == "simulator" else str(cfg.recording.path),
-        "dynamics": cfg.dynamics.name, "meat": cfg.meat.name, "dropout": cfg.dropout.name,
-        "sensor": cfg.sensor.name, "controller": cfg.controller.name,
+        "dynamics": cfg.dynamics.name,
+        "meat": cfg.meat.name,
+        "dropout": cfg.dropout.name,
+        "sensor": cfg.sensor.name,
+        "controller": cfg.controller.name,
         "loss": stationary_loss(cfg.dropout),
         "mass": mass_and_volume(cfg.meat)[0],
         "gamma": float(fc.gamma) if "gamma" in fc else float("nan"),
-        "seed": int(cfg.seed), "trial": trial, "tag": cfg.tag or "",
+        "seed": int(cfg.seed),
+        "trial": trial,
+        "tag": cfg.tag or "",
     }
 
 
 def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) -> pd.DataFrame:
     """One row per step of one trial; positions in metres, force in N."""
     n = meas.available.size
-    cols: dict[str, np.ndarray] = {"trial": np.full(n, trial), "step": np.arange(1, n + 1),
-                                   "t": truth.t[1:]}
+    cols: dict[str, np.ndarray] = {
+        "trial": np.full(n, trial),
+        "step": np.arange(1, n + 1),
+        "t": truth.t[1:],
+    }
     first_obs = meas.obs[:, 0, :]
-    for name, arr, unit in (("true", truth.cog[1:], "m"), ("ref", trace.ref, "m"), ("obs", first_obs, "m"),
-                            ("est", trace.first, "m"), ("grip", truth.grip[1:], "m"), ("force", meas.force, "n"),
-                            ("force_true", truth.force, "n"), ("torque", meas.torque, "nm")):
+    for name, arr, unit in (
+        ("true", truth.cog[1:], "m"),
+        ("ref", trace.ref, "m"),
+        ("obs", first_obs, "m"),
+        ("est", trace.first, "m"),
+        ("grip", truth.grip[1:], "m"),
+        ("force", meas.force, "n"),
+        ("force_true", truth.force, "n"),
+        ("torque", meas.torque, "nm"),
+    ):
         for i, ax in enumerate("xyz"):
             cols[f"{name}_{ax}_{unit}"] = arr[:, i]
-    cols.update({
-        "n_obs": meas.n_obs, "n_est": trace.n_est,
-        "available": meas.available, "detected": meas.detected,
-        "kl": trace.kl, "compensated": trace.compensated,
-        "cov_trace_m2": np.trace(trace.est_cov, axis1=1, axis2=2),
-        **per_step,
-    })
+    cols.update(
+        {
+            "n_obs": meas.n_obs,
+            "n_est": trace.n_est,
+            "available": meas.available,
+            "detected": meas.detected,
+            "kl": trace.kl,
+            "compensated": trace.compensated,
+            "cov_trace_m2": np.trace(trace.est_cov, axis1=1, axis2=2),
+            **per_step,
+        }
+    )
     return pd.DataFrame(cols)
 
 
-def warm_up(cfg: DictConfig) -> None:
+def warm_up(spec: TrialSpec) -> None:
     """One throw-away trial of the job's filter: it loads the compiled kernels, so that no
     timed trial includes JIT loading. It runs on the cheap point-mass simulator whatever the
     job's dynamics or source (the filter's kernels are the same), with a zero KL threshold so
     that STB-PHD's compensation path runs too."""
     cache = os.environ.get("NUMBA_CACHE_DIR")
     if cache and not any(Path(cache).rglob("*.nbi")):
-        log.info("first use of this version: numba compiles the filter kernels (~1-2 min, cached after)")
-    warm = cfg.copy()
-    warm.dynamics = OmegaConf.structured(PointMassParams)
-    warm.source.name = "simulator"
-    warm.controller.name = "none"
-    if "kl_threshold" in warm.filter:
-        warm.filter.kl_threshold = 0.0
-    run_trial(warm, 0)
+        log.info(
+            "first use of this version: numba compiles the filter kernels (~1-2 min, cached after)"
+        )
+    filt = spec.filter
+    if hasattr(filt, "kl_threshold"):
+        filt = dataclasses.replace(filt, kl_threshold=0.0)
+    run_trial(
+        dataclasses.replace(
+            spec,
+            dynamics=PointMassParams(),
+            source=SourceParams("simulator"),
+            controller=ControllerParams(name="none"),
+            filter=filt,
+        ),
+        0,
+    )
 
 
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
@@ -93,18 +134,28 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
     console = console or Console(stderr=True)
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), sweep.job_hash(cfg)
     steps, rows = [], []
-    warm_up(cfg)
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, disable=not cfg.progress,
-                  transient=True) as bar:
+    spec = resolve(cfg)
+    warm_up(spec)
+    keys = job_keys(cfg, 0)
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not cfg.progress,
+        transient=True,
+    ) as bar:
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
         for trial in range(int(cfg.trials)):
-            truth, meas, trace, summary, per_step = run_trial(cfg, trial)
+            truth, meas, trace, summary, per_step = run_trial(spec, trial)
             steps.append(step_frame(trial, truth, meas, trace, per_step))
-            rows.append({**job_keys(cfg, trial), **summary})
+            rows.append({**keys, "trial": trial, **summary})
             bar.advance(task)
     summary_df = pd.DataFrame(rows)
-    write_parquet(pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml, digest)
+    write_parquet(
+        pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml, digest
+    )
     write_parquet(summary_df, out_dir / "summary.parquet", config_yaml, digest)
     return summary_df
 

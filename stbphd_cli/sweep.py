@@ -19,7 +19,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from stbphd_cli.io import read_metadata
+from stbphd_cli.io import atomic_write_text, read_metadata
 
 log = logging.getLogger("stbphd")
 STATUS = ".stbphd_status"
@@ -41,7 +41,9 @@ def job_hash(cfg: DictConfig) -> str:
 def is_complete(out_dir: Path, digest: str) -> bool:
     """Both Parquet files present, readable, and written for this config."""
     try:
-        return all(read_metadata(out_dir / name).get("stbphd.config_hash") == digest for name in OUTPUTS)
+        return all(
+            read_metadata(out_dir / name).get("stbphd.config_hash") == digest for name in OUTPUTS
+        )
     except Exception:  # missing, truncated or foreign files: not complete
         return False
 
@@ -56,10 +58,9 @@ def clean_temp(out_dir: Path) -> int:
 
 
 def write_status(out_dir: Path, state: str, overrides: list[str], detail: str = "") -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f"{STATUS}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps({"state": state, "overrides": overrides, "detail": detail}))
-    os.replace(tmp, out_dir / STATUS)
+    atomic_write_text(
+        out_dir / STATUS, json.dumps({"state": state, "overrides": overrides, "detail": detail})
+    )
 
 
 def read_statuses(sweep_dir: Path) -> list[dict]:
@@ -82,8 +83,10 @@ def counts(statuses: list[dict]) -> dict[str, int]:
 def progress_line(sweep_dir: Path, num: int, overrides: list[str]) -> str:
     total = os.environ.get(TOTAL_ENV, "?")
     c = counts(read_statuses(sweep_dir))
-    return (f"[job {num + 1}/{total}] {' '.join(overrides) or '(defaults)'}  "
-            f"(done {c['ran']}, skipped {c['skipped']}, failed {c['failed']})")
+    return (
+        f"[job {num + 1}/{total}] {' '.join(overrides) or '(defaults)'}  "
+        f"(done {c['ran']}, skipped {c['skipped']}, failed {c['failed']})"
+    )
 
 
 class SweepReport(Callback):
@@ -94,7 +97,13 @@ class SweepReport(Callback):
         c = counts(statuses)
         failed = [s for s in statuses if s["state"] == "failed"]
         FAILED[:] = [" ".join(s["overrides"]) for s in failed]
-        log.info("sweep %s: %d jobs: ran %d, skipped %d (already complete), failed %d",
-                 config.hydra.sweep.dir, len(statuses), c["ran"], c["skipped"], c["failed"])
+        log.info(
+            "sweep %s: %d jobs: ran %d, skipped %d (already complete), failed %d",
+            config.hydra.sweep.dir,
+            len(statuses),
+            c["ran"],
+            c["skipped"],
+            c["failed"],
+        )
         for s in failed:
             log.error("failed job: %s: %s", " ".join(s["overrides"]), s["detail"])

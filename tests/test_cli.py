@@ -15,8 +15,14 @@ EXE = Path(sys.executable).with_name("stbphd")
 
 
 def stbphd(*args, cwd, env=None):
-    return subprocess.run([str(EXE), *args], cwd=cwd, capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, timeout=300)
+    return subprocess.run(
+        [str(EXE), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        timeout=300,
+    )
 
 
 def run_dirs(root: Path):
@@ -24,7 +30,15 @@ def run_dirs(root: Path):
 
 
 def test_run_writes_both_parquet_files(tmp_path):
-    r = stbphd("run", "filter=stb_phd", "loss=0.15", "mass=5.74", "trials=3", "progress=false", cwd=tmp_path)
+    r = stbphd(
+        "run",
+        "filter=stb_phd",
+        "loss=0.15",
+        "mass=5.74",
+        "trials=3",
+        "progress=false",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     (d,) = run_dirs(tmp_path)
     summary = pd.read_parquet(d / "summary.parquet")
@@ -46,7 +60,9 @@ def test_run_writes_both_parquet_files(tmp_path):
 def test_same_command_gives_identical_data(tmp_path):
     for sub in ("a", "b"):
         (tmp_path / sub).mkdir()
-        r = stbphd("run", "trials=2", "progress=false", "sensor.clutter_rate=0.3", cwd=tmp_path / sub)
+        r = stbphd(
+            "run", "trials=2", "progress=false", "sensor.clutter_rate=0.3", cwd=tmp_path / sub
+        )
         assert r.returncode == 0, r.stderr
     (a,), (b,) = run_dirs(tmp_path / "a"), run_dirs(tmp_path / "b")
     for name in ("trials.parquet", "summary.parquet"):
@@ -55,14 +71,21 @@ def test_same_command_gives_identical_data(tmp_path):
         pd.testing.assert_frame_equal(da, db)
 
 
-@pytest.mark.parametrize("arg, needle", [
-    ("loss=1.5", "loss=1.5: must be in [0, 1)"),
-    ("mass=-1", "mass=-1.0: must be > 0"),
-    ("gamma=2", "gamma=2.0: must be in [0, 1]"),
-    ("filter=nope", "filter=nope: unknown option; available: gm_phd, kf, lmb, phd_ha, smc_phd, starting_point, stb_phd, tpmbm, ukf"),
-    ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
-    ("loss=abc", "loss=abc"),
-])
+@pytest.mark.parametrize(
+    "arg, needle",
+    [
+        ("loss=1.5", "loss=1.5: must be in [0, 1)"),
+        ("mass=-1", "mass=-1.0: must be > 0"),
+        ("gamma=2", "gamma=2.0: must be in [0, 1]"),
+        (
+            "filter=nope",
+            "filter=nope: unknown option; available: gm_phd, kf, lmb, phd_ha, smc_phd, "
+            "starting_point, stb_phd, tpmbm, ukf",
+        ),
+        ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
+        ("loss=abc", "loss=abc"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2_and_no_run_dir(tmp_path, arg, needle):
     r = stbphd("run", arg, cwd=tmp_path)
     assert r.returncode == 2
@@ -79,7 +102,9 @@ def test_bad_job_in_a_sweep_stops_before_the_first_job(tmp_path):
 
 
 def test_multirun_sweeps_the_grid(tmp_path):
-    r = stbphd("run", "-m", "loss=0.05,0.15", "mass=5.25,5.74", "trials=1", "progress=false", cwd=tmp_path)
+    r = stbphd(
+        "run", "-m", "loss=0.05,0.15", "mass=5.25,5.74", "trials=1", "progress=false", cwd=tmp_path
+    )
     assert r.returncode == 0, r.stderr
     dirs = run_dirs(tmp_path)
     assert len(dirs) == 4
@@ -91,7 +116,9 @@ def test_cfg_help_version_and_completion(tmp_path):
     r = stbphd("run", "--cfg", "job", "gamma=0.3", cwd=tmp_path)
     assert r.returncode == 0 and "gamma: 0.3" in r.stdout
     r = stbphd("run", "--help", cwd=tmp_path)
-    assert "filter: gm_phd, kf, lmb, phd_ha, smc_phd, starting_point, stb_phd, tpmbm, ukf" in r.stdout
+    assert (
+        "filter: gm_phd, kf, lmb, phd_ha, smc_phd, starting_point, stb_phd, tpmbm, ukf" in r.stdout
+    )
     r = stbphd("--version", cwd=tmp_path)
     assert r.stdout.startswith("stbphd ")
     r = stbphd("-sc", "query=bash", cwd=tmp_path, env={"COMP_LINE": "stbphd run filter=g"})
@@ -112,20 +139,53 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
     again -- numba's cache is per source path; that costs ~100 s and tests nothing here.)"""
     repo = Path(__file__).resolve().parent.parent
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                    "--target", str(target), str(repo)], check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(repo),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     work = tmp_path / "work"
     work.mkdir()
     code = "import sys; from stbphd_cli.cli import main; sys.exit(main(sys.argv[1:]))"
-    r = subprocess.run([sys.executable, "-c", code, "run", "trials=1", "progress=false", "meat=pork_5_25",
-                        "filter=kf"],
-                       cwd=work, capture_output=True, text=True, timeout=600,
-                       env={**os.environ, "PYTHONPATH": str(target)})
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "run",
+            "trials=1",
+            "progress=false",
+            "meat=pork_5_25",
+            "filter=kf",
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(target)},
+    )
     assert r.returncode == 0, r.stderr
     (d,) = run_dirs(work)
     assert pd.read_parquet(d / "summary.parquet")["meat"].iloc[0] == "pork_5_25"
     # The report finds the paper's values as package data of the installed copy.
-    r = subprocess.run([sys.executable, "-c", code, "report", str(d), "--out", "rep"], cwd=work,
-                       capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(target)})
+    r = subprocess.run(
+        [sys.executable, "-c", code, "report", str(d), "--out", "rep"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(target)},
+    )
     assert r.returncode == 0, r.stderr
     assert "14.46" in (work / "rep" / "table5.md").read_text()  # the paper column, gamma = 0

@@ -7,10 +7,11 @@ import pytest
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import validate
 
-
 CONF = Path(config_dir())
 GROUPS = sorted(d.name for d in CONF.iterdir() if d.is_dir() and list(d.glob("*.yaml")))
-OPTIONS = [(g, f.stem) for g in GROUPS if g != "experiment" for f in sorted((CONF / g).glob("*.yaml"))]
+OPTIONS = [
+    (g, f.stem) for g in GROUPS if g != "experiment" for f in sorted((CONF / g).glob("*.yaml"))
+]
 EXPERIMENTS = sorted(f.stem for f in (CONF / "experiment").glob("*.yaml"))
 # Options that need another key to be usable on their own.
 NEEDS = {("source", "recording"): ["recording.path=data/recordings/synthetic_grasp.csv"]}
@@ -18,8 +19,12 @@ NEEDS = {("source", "recording"): ["recording.path=data/recordings/synthetic_gra
 
 def test_the_generated_lists_cover_conf():
     """The parametrised lists below are read from conf/, not typed: every group is there."""
-    assert {"filter", "meat", "dynamics", "dropout", "sensor", "source", "controller"} <= set(GROUPS)
-    assert len(OPTIONS) == sum(len(list((CONF / g).glob("*.yaml"))) for g in GROUPS if g != "experiment")
+    assert {"filter", "meat", "dynamics", "dropout", "sensor", "source", "controller"} <= set(
+        GROUPS
+    )
+    assert len(OPTIONS) == sum(
+        len(list((CONF / g).glob("*.yaml"))) for g in GROUPS if g != "experiment"
+    )
 
 
 @pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
@@ -52,13 +57,26 @@ def test_reduced_body_with_a_tilting_controller_is_refused(make_cfg):
     assert errors and errors[0].startswith("dynamics.mode=reduced")
 
 
-@pytest.mark.parametrize("override, key", [
-    ("loss=nan", "loss"), ("loss=1.0", "loss"), ("mass=inf", "mass"), ("gamma=-0.1", "gamma"),
-    ("meat.E=0", "meat.E"), ("meat.nu=0", "meat.nu"), ("meat.claws=0", "meat.claws"),
-    ("tau=0", "tau"), ("T=-1", "T"), ("trials=0", "trials"), ("sensor.p_detect=0", "sensor.p_detect"),
-    ("meat.claw_angles_deg=[0,90]", "meat.claw_angles_deg"), ("filter.window=1", "filter.window"),
-    ("filter.reference=future", "filter.reference"), ("dropout.burst_len=0.5", "dropout.burst_len"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("loss=nan", "loss"),
+        ("loss=1.0", "loss"),
+        ("mass=inf", "mass"),
+        ("gamma=-0.1", "gamma"),
+        ("meat.E=0", "meat.E"),
+        ("meat.nu=0", "meat.nu"),
+        ("meat.claws=0", "meat.claws"),
+        ("tau=0", "tau"),
+        ("T=-1", "T"),
+        ("trials=0", "trials"),
+        ("sensor.p_detect=0", "sensor.p_detect"),
+        ("meat.claw_angles_deg=[0,90]", "meat.claw_angles_deg"),
+        ("filter.window=1", "filter.window"),
+        ("filter.reference=future", "filter.reference"),
+        ("dropout.burst_len=0.5", "dropout.burst_len"),
+    ],
+)
 def test_out_of_range_values_are_named(make_cfg, override, key):
     errors = validate(make_cfg(override))
     assert errors and errors[0].startswith(f"{key}=")
@@ -66,4 +84,6 @@ def test_out_of_range_values_are_named(make_cfg, override, key):
 
 def test_unknown_reduced_basis_is_refused(make_cfg):
     errors = validate(make_cfg("dynamics=fem", "dynamics.basis=lanczos"))
-    assert errors and errors[0].startswith("dynamics.basis='lanczos'") and "ritz or eigen" in errors[0]
+    assert (
+        errors and errors[0].startswith("dynamics.basis='lanczos'") and "ritz or eigen" in errors[0]
+    )

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from stbphd_cli import grasp
-from stbphd_cli.controller import Command
 from stbphd_cli.registry import CONTROLLERS
-from stbphd_cli.scenario import setup, trial_rngs
+from stbphd_cli.scoring import grasp
+from stbphd_cli.sim.controller import Command
+from stbphd_cli.sim.scenario import setup, trial_rngs
 from stbphd_cli.trial import run_trial
 
 
@@ -74,21 +74,31 @@ def test_correction_uses_only_the_estimate_and_the_gripper_pose(make_cfg):
     for k in range(meas.available.size):
         est = trace.first[k] if trace.n_est[k] else None
         tilt = ctrl.step(tilt, est, truth.grip[k + 1]).tilt
-        np.testing.assert_array_equal(np.degrees(tilt), [per_step["tilt_x_deg"][k], per_step["tilt_y_deg"][k]])
+        np.testing.assert_array_equal(
+            np.degrees(tilt), [per_step["tilt_x_deg"][k], per_step["tilt_y_deg"][k]]
+        )
 
 
 def test_closed_loop_with_no_correction_is_the_open_loop_run(make_cfg):
     """The closed-loop driver with `none` reproduces the one-way pipeline exactly."""
-    from stbphd_cli.closed_loop import run_closed_loop
-    from stbphd_cli.controller import NoCorrection
+    from stbphd_cli.filters import collect
+    from stbphd_cli.sim.closed_loop import run_closed_loop
+    from stbphd_cli.sim.controller import NoCorrection
     from stbphd_cli.trial import build_filter, prior_at
 
     cfg = make_cfg("loss=0.1", "sensor.clutter_rate=0.5")
     a = run_trial(cfg, 2)
     rngs = trial_rngs(0, 2)
-    filt, model = build_filter(cfg, a[0].meat.mass)
-    truth, meas, trace, _, _ = run_closed_loop(cfg, rngs, filt, model, NoCorrection(),
-                                               lambda r, v: prior_at(cfg, r, v, rngs["filter"]))
+    filt, model = build_filter(cfg, a[0].mass)
+    truth, meas, outs, _, _, _ = run_closed_loop(
+        cfg,
+        rngs,
+        filt,
+        model.mass,
+        NoCorrection(),
+        lambda r, v: prior_at(cfg, r, v, rngs["filter"]),
+    )
+    trace = collect(outs)
     np.testing.assert_array_equal(truth.cog, a[0].cog)
     np.testing.assert_array_equal(np.nan_to_num(trace.est), np.nan_to_num(a[2].est))
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from stbphd_cli.meat import GRAVITY, build_meat, cell_centres, density_field, mass_and_volume
-from stbphd_cli.scenario import simulate, trial_rngs
+from stbphd_cli.sim.meat import build_meat, cell_centres, density_field, mass_and_volume
+from stbphd_cli.sim.scenario import simulate, trial_rngs
+from stbphd_cli.units import GRAVITY
 
 
 def test_one_step_is_the_documented_force_law_and_exact_integration(make_cfg):
@@ -15,21 +16,32 @@ def test_one_step_is_the_documented_force_law_and_exact_integration(make_cfg):
     not the paper's closed form). Catches a wrong force law, sign, or an Euler step."""
     from scipy.integrate import solve_ivp
 
-    from stbphd_cli.scenario import setup
+    from stbphd_cli.sim.scenario import setup
 
     meat, plan, be = setup(make_cfg(), trial_rngs(0, 0))
     s = be.init(plan)
     for _ in range(37):
         s = be.step(s, plan)
     k, M, tau = s.k, meat.mass, 0.05
-    dist = sum(be.amp[j] * (np.sin(2 * np.pi * be.freq[j] * s.t + be.phase[j]) - np.sin(be.phase[j]))
-               for j in range(be.freq.size))
-    F = (M * (plan.a[k] - GRAVITY) + be.k * (plan.p[k] + be.hold - s.r) + be.c * (plan.v[k] - s.v)
-         + dist)
+    dist = sum(
+        be.amp[j] * (np.sin(2 * np.pi * be.freq[j] * s.t + be.phase[j]) - np.sin(be.phase[j]))
+        for j in range(be.freq.size)
+    )
+    F = (
+        M * (plan.a[k] - GRAVITY)
+        + be.k * (plan.p[k] + be.hold - s.r)
+        + be.c * (plan.v[k] - s.v)
+        + dist
+    )
     nxt = be.step(s, plan)
     np.testing.assert_allclose(nxt.force, F, rtol=1e-12)
-    sol = solve_ivp(lambda t, y: np.concatenate([y[3:], F / M + GRAVITY]), (0, tau),
-                    np.concatenate([s.r, s.v]), rtol=1e-12, atol=1e-14)
+    sol = solve_ivp(
+        lambda t, y: np.concatenate([y[3:], F / M + GRAVITY]),
+        (0, tau),
+        np.concatenate([s.r, s.v]),
+        rtol=1e-12,
+        atol=1e-14,
+    )
     np.testing.assert_allclose(nxt.r, sol.y[:3, -1], atol=1e-12)
     np.testing.assert_allclose(nxt.v, sol.y[3:, -1], atol=1e-12)
     np.testing.assert_allclose(nxt.torque, np.cross(s.r - plan.p[k], F), rtol=1e-12)
@@ -40,7 +52,7 @@ def test_work_energy_theorem_every_step(make_cfg):
     step: positions, velocities and forces of the trajectory agree with each other
     physically (an integrator that updates r and v inconsistently fails)."""
     truth = simulate(make_cfg(), trial_rngs(3, 1))
-    M = truth.meat.mass
+    M = truth.mass
     dke = 0.5 * M * (np.sum(truth.vel[1:] ** 2, axis=1) - np.sum(truth.vel[:-1] ** 2, axis=1))
     work = np.einsum("ni,ni->n", truth.force + M * GRAVITY, np.diff(truth.cog, axis=0))
     np.testing.assert_allclose(dke, work, rtol=1e-9, atol=1e-12)
@@ -50,7 +62,7 @@ def test_calm_claws_hold_the_cog_at_the_hold_offset(make_cfg):
     """No disturbance: the compliant claws carry the cut along the gripper plan, so after
     the transients the CoG sits at p + h (within the small lag of the spring) and the claw
     force is M (a_p - g), Newton's law for a body moving with the gripper."""
-    from stbphd_cli.scenario import setup
+    from stbphd_cli.sim.scenario import setup
 
     cfg = make_cfg("dynamics.disturbance_rel=0", "T=10")
     meat, plan, be = setup(cfg, trial_rngs(0, 0))

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from stbphd_cli.dynamics.fem import Fem
-from stbphd_cli.meat import GRAVITY, build_meat
-from stbphd_cli.scenario import integrate, setup, trial_rngs
+from stbphd_cli.sim.meat import build_meat
+from stbphd_cli.sim.scenario import integrate, setup, trial_rngs
 from stbphd_cli.trial import run_trial
+from stbphd_cli.units import GRAVITY
 
 
 def fem_truth(make_cfg, *ov):
@@ -18,14 +19,14 @@ def fem_truth(make_cfg, *ov):
 def test_momentum_balance_every_step(make_cfg):
     """M (v_c+ - v_c) / tau = F_claws + M g: internal (elastic, damping) forces cancel."""
     backend, truth, _ = fem_truth(make_cfg)
-    M = truth.meat.mass
+    M = truth.mass
     lhs = M * np.diff(truth.vel, axis=0) / 0.05
     np.testing.assert_allclose(lhs, truth.force + M * GRAVITY, atol=1e-8 * M * 9.81)
 
 
 def test_mass_is_preserved_by_the_density_perturbation(make_cfg):
     backend, truth, _ = fem_truth(make_cfg)
-    assert backend.body.mass.sum() == pytest.approx(truth.meat.mass, rel=1e-12)
+    assert backend.body.mass.sum() == pytest.approx(truth.mass, rel=1e-12)
     assert backend.body.mass.std() > 0  # the perturbation is there
 
 
@@ -37,13 +38,13 @@ def test_at_rest_the_claws_carry_the_weight(make_cfg):
     a = backend.anchors(plan, 0, None)
     f = b.Kc @ (a - s.u)
     F = np.array([f[b.dofs[d]].sum() for d in range(3)])
-    np.testing.assert_allclose(F, -truth.meat.mass * GRAVITY, atol=1e-9 * truth.meat.mass * 9.81)
+    np.testing.assert_allclose(F, -truth.mass * GRAVITY, atol=1e-9 * truth.mass * 9.81)
 
 
 def test_without_gravity_the_body_follows_the_claws_rigidly(make_cfg):
     backend, truth, plan = fem_truth(make_cfg, "dynamics.gravity=false")
     s = backend.init(plan)
-    for k in range(100):
+    for _ in range(100):
         s = backend.step(s, plan)
     U = s.u[backend.body.dofs].T
     spread = np.abs(U - U.mean(axis=0)).max()
@@ -66,9 +67,10 @@ def test_fem_trial_writes_the_same_outputs(make_cfg):
     assert all(np.isfinite(summary[m]) for m in metrics)
     assert 15 < (truth.cog[-1, 2] - truth.cog[0, 2]) * 100 < 19
     assert summary["mean_error_cm"] < 1.5
-    M = truth.meat.mass
-    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
-                               atol=1e-8 * M * 9.81)
+    M = truth.mass
+    np.testing.assert_allclose(
+        M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY, atol=1e-8 * M * 9.81
+    )
     assert np.abs(truth.force - pm[0].force).max() > 1e-3  # a different body, not a copy
 
 
@@ -89,7 +91,9 @@ def uniaxial_modulus(cls, meat, n=5):
     corner = int(np.argmin(np.linalg.norm(X - [-0.5, -0.5, -0.5], axis=1)))
     other = int(np.argmin(np.linalg.norm(X - [-0.5, 0.5, -0.5], axis=1)))
     third = int(np.argmin(np.linalg.norm(X - [-0.5, -0.5, 0.5], axis=1)))
-    fixed = np.unique(np.concatenate([fixed, [dofs[1, corner], dofs[2, corner], dofs[2, other], dofs[1, third]]]))
+    fixed = np.unique(
+        np.concatenate([fixed, [dofs[1, corner], dofs[2, corner], dofs[2, other], dofs[1, third]]])
+    )
     u = np.zeros(K.shape[0])
     u[xdof] = eps * X[:, 0]
     free = np.setdiff1d(np.arange(K.shape[0]), fixed)
@@ -114,9 +118,10 @@ def test_uniaxial_stiffness_matches_E(make_cfg, name):
 def test_lattice_trial_runs_end_to_end(make_cfg):
     truth, meas, trace, summary, per_step = run_trial(make_cfg("dynamics=lattice"), 0)
     assert np.isfinite(summary["ospa_pct"])
-    M = truth.meat.mass
-    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
-                               atol=1e-8 * M * 9.81)
+    M = truth.mass
+    np.testing.assert_allclose(
+        M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY, atol=1e-8 * M * 9.81
+    )
 
 
 def hanging_column_sag(n_side: int, n_len: int, meat, L=0.3, a=0.05):
@@ -124,7 +129,9 @@ def hanging_column_sag(n_side: int, n_len: int, meat, L=0.3, a=0.05):
     import scipy.sparse.linalg as sla
     from skfem import MeshHex
 
-    mesh = MeshHex.init_tensor(np.linspace(0, a, n_side), np.linspace(0, a, n_side), np.linspace(-L, 0, n_len))
+    mesh = MeshHex.init_tensor(
+        np.linspace(0, a, n_side), np.linspace(0, a, n_side), np.linspace(-L, 0, n_len)
+    )
     K, dofs = Fem.stiffness(mesh, meat)
     X = mesh.p.T
     rho = 975.0
@@ -174,7 +181,7 @@ def test_reduced_model_agrees_with_the_full_solve(make_cfg):
     stepping, the reduced model integrates each mode exactly)."""
     _, full, _ = fem_truth(make_cfg)
     _, red, _ = fem_truth(make_cfg, "dynamics.mode=reduced", "dynamics.modes=10")
-    M = full.meat.mass
+    M = full.mass
     assert np.abs(red.cog - full.cog).max() < 1e-5
     assert np.abs(red.force - full.force).max() < 1e-3 * M * 9.81
     assert np.abs(red.torque - full.torque).max() < 1e-3 * M * 9.81 * 0.1
@@ -229,7 +236,9 @@ def test_cholmod_and_superlu_give_the_same_solution():
     A = sp.random(300, 300, density=0.02, random_state=1)
     A = (A @ A.T + sp.eye(300)).tocsc()
     b = rng.normal(size=(300, 3))
-    np.testing.assert_allclose(factorize(A)(b), factorize(A, prefer_cholmod=False)(b), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(
+        factorize(A)(b), factorize(A, prefer_cholmod=False)(b), rtol=1e-10, atol=1e-12
+    )
 
 
 def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):
@@ -241,8 +250,10 @@ def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):
     meat = build_meat(make_cfg().meat, trial_rngs(0, 0)["meat"])
     mesh = box_mesh(np.array([0.3, 0.2, 0.1]), np.array([0.1, 0.2, 0.3]), 5)
     K, _ = Fem.stiffness(mesh, meat)
-    ref = asm(linear_elasticity(*lame_parameters(meat.E, meat.nu)),
-              Basis(mesh, ElementVector(ElementHex1()), intorder=2))
+    ref = asm(
+        linear_elasticity(*lame_parameters(meat.E, meat.nu)),
+        Basis(mesh, ElementVector(ElementHex1()), intorder=2),
+    )
     assert abs(K - ref).max() < 1e-9 * abs(ref).max()
 
 
@@ -251,10 +262,11 @@ def test_irregular_cut_runs_and_keeps_the_invariants(make_cfg):
     M g at rest, and the CoG momentum balance holds along the trial."""
     backend, truth, plan = fem_truth(make_cfg, "meat.shape=blob", "dynamics.nodes=11")
     b = backend.body
-    assert truth.meat.shape.kind == "blob"
-    M = truth.meat.mass
-    np.testing.assert_allclose(M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY,
-                               atol=1e-8 * M * 9.81)
+    assert backend.meat.shape.kind == "blob"
+    M = truth.mass
+    np.testing.assert_allclose(
+        M * np.diff(truth.vel, axis=0) / 0.05, truth.force + M * GRAVITY, atol=1e-8 * M * 9.81
+    )
     s = backend.init(plan)
     f = b.Kc @ (backend.anchors(plan, 0, None) - s.u)
     F = np.array([f[b.dofs[d]].sum() for d in range(3)])
@@ -284,11 +296,14 @@ def test_element_count_grows_with_volume_at_fixed_element_size(make_cfg):
     assert counts[2] / counts[0] == pytest.approx(0.045 / 0.02, rel=0.35)
 
 
-@pytest.mark.parametrize("flags, expected", [
-    ("fpu sse2 avx avx2 fma avx512f avx512bw avx512vl avx512dq", "SkylakeX"),
-    ("fpu sse2 avx avx2 fma", "Haswell"),
-    ("fpu sse2 sse3", None),
-])
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        ("fpu sse2 avx avx2 fma avx512f avx512bw avx512vl avx512dq", "SkylakeX"),
+        ("fpu sse2 avx avx2 fma", "Haswell"),
+        ("fpu sse2 sse3", None),
+    ],
+)
 def test_openblas_kernel_family_from_cpu_flags(tmp_path, monkeypatch, flags, expected):
     import platform
 

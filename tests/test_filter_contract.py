@@ -8,9 +8,12 @@ import pytest
 from filterpy.kalman import KalmanFilter
 from scipy.stats import multivariate_normal
 
-from stbphd_cli.filters.base import run_filter
-from stbphd_cli.registry import FILTERS, load_plugins
-from stbphd_cli.scenario import control_input, sense, simulate, trial_rngs
+from stbphd_cli.filters import FilterBase, run_filter
+from stbphd_cli.plugins import load_plugins
+from stbphd_cli.registry import FILTERS
+from stbphd_cli.sim.scenario import simulate, trial_rngs
+from stbphd_cli.sim.sensors import sense
+from stbphd_cli.streams import control_input
 from stbphd_cli.trial import build_filter, prior
 
 load_plugins()
@@ -21,8 +24,8 @@ def setup(make_cfg, name, *ov, trial=0):
     cfg = make_cfg(f"filter={name}", *ov)
     rngs = trial_rngs(0, trial)
     truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
-    filt, model = build_filter(cfg, truth.meat.mass)
+    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
+    filt, model = build_filter(cfg, truth.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     return cfg, truth, meas, filt, model, m0, P0, rngs
 
@@ -120,9 +123,17 @@ def gauss_invariant(filt, state, clean):
     assert np.isfinite(state.m).all()
 
 
-INVARIANTS = {"gm_phd": gm_invariant, "stb_phd": gm_invariant, "phd_ha": gm_invariant,
-              "lmb": lmb_invariant, "tpmbm": tpmbm_invariant, "smc_phd": smc_invariant,
-              "kf": gauss_invariant, "ukf": gauss_invariant, "starting_point": gauss_invariant}
+INVARIANTS = {
+    "gm_phd": gm_invariant,
+    "stb_phd": gm_invariant,
+    "phd_ha": gm_invariant,
+    "lmb": lmb_invariant,
+    "tpmbm": tpmbm_invariant,
+    "smc_phd": smc_invariant,
+    "kf": gauss_invariant,
+    "ukf": gauss_invariant,
+    "starting_point": gauss_invariant,
+}
 
 
 def test_every_filter_has_an_invariant():
@@ -144,9 +155,14 @@ def test_filter_specific_invariant_every_step(make_cfg, name, ov):
         INVARIANTS[name](filt, s, ov is CLEAN)
 
 
-@pytest.mark.parametrize("ov", [("loss=0.2", "sensor.clutter_rate=1.0"),
-                                ("loss=0.5", "filter.kl_threshold=0", "filter.reference=one_step")])
-@pytest.mark.parametrize("name", [n for n in ALL if hasattr(FILTERS.get(n), "run")])
+@pytest.mark.parametrize(
+    "ov",
+    [
+        ("loss=0.2", "sensor.clutter_rate=1.0"),
+        ("loss=0.5", "filter.kl_threshold=0", "filter.reference=one_step"),
+    ],
+)
+@pytest.mark.parametrize("name", [n for n in ALL if FILTERS.get(n).run is not FilterBase.run])
 def test_compiled_stream_loop_equals_stepping(make_cfg, name, ov):
     """A filter's compiled whole-stream `run` (what run_filter uses) gives bit for bit the
     outputs of its Python `step` (what the closed loop uses): both call one kernel."""
@@ -194,7 +210,15 @@ ORACLE = ("sensor.p_detect=1.0", "sensor.clutter_rate=0", "loss=0", "filter.birt
 
 def kalman_reference(meas, model, m0, P0):
     kf = KalmanFilter(dim_x=6, dim_z=3, dim_u=3)
-    kf.x, kf.P, kf.F, kf.B, kf.Q, kf.H, kf.R = m0.copy(), P0.copy(), model.F, model.B, model.Q, model.H, model.R
+    kf.x, kf.P, kf.F, kf.B, kf.Q, kf.H, kf.R = (
+        m0.copy(),
+        P0.copy(),
+        model.F,
+        model.B,
+        model.Q,
+        model.H,
+        model.R,
+    )
     u = control_input(meas.force, model.mass)
     xs, Ps = [], []
     for k in range(meas.available.size):
@@ -243,8 +267,9 @@ def test_starting_point_is_the_section_3_1_equations(make_cfg):
 def test_lmb_existence_by_hand(make_cfg):
     """One track r = 0.6, p_D = 0.9, clutter kappa, one observation per step:
     r' = r L / (1 - r + r L),  L = 1 - p_D + p_D q(z) / kappa."""
-    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, "lmb", "filter.p_detect=0.9",
-                                                        "filter.clutter_rate=2.0", "filter.birth_weight=0")
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(
+        make_cfg, "lmb", "filter.p_detect=0.9", "filter.clutter_rate=2.0", "filter.birth_weight=0"
+    )
     from stbphd_cli.filters.lmb import LmbState, Track
 
     s = filt.init(m0, P0)
@@ -256,7 +281,9 @@ def test_lmb_existence_by_hand(make_cfg):
         s = filt.predict(s, u[k])
         gm = s.tracks[0].gm
         z = truth.cog[k + 1][None] + 0.004
-        q = multivariate_normal(model.H @ gm.means[0], model.H @ gm.covs[0] @ model.H.T + model.R).pdf(z[0])
+        q = multivariate_normal(
+            model.H @ gm.means[0], model.H @ gm.covs[0] @ model.H.T + model.R
+        ).pdf(z[0])
         L = 0.1 + 0.9 * q / kappa
         r = r * L / (1 - r + r * L)
         s = filt.update(s, z)
@@ -266,13 +293,19 @@ def test_lmb_existence_by_hand(make_cfg):
 def test_tpmbm_global_hypothesis_weights_by_hand(make_cfg):
     """A confirmed Bernoulli (r = 1) plus a PPP component of weight lam, p_D = 0.9, clutter
     kappa, two observations. Hypotheses: b takes z1 (z2 new), b takes z2 (z1 new), b missed
-    (both new): weights ∝ p_D q_b(z_i) (kappa + e(z_j)) and (1 - p_D)(kappa + e(z1))(kappa + e(z2))."""
+    (both new): weights ∝ p_D q_b(z_i) (kappa + e(z_j)) and
+    (1 - p_D)(kappa + e(z1))(kappa + e(z2))."""
+    from stbphd_cli.filters.gaussian import GaussianMixture
     from stbphd_cli.filters.tpmbm import Bern, Hyp, TpmbmState
-    from stbphd_cli.gaussian import GaussianMixture
 
-    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, "tpmbm", "filter.p_detect=0.9",
-                                                        "filter.clutter_rate=2.0", "filter.birth_weight=0",
-                                                        "filter.gate_prob=0.999999999")
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(
+        make_cfg,
+        "tpmbm",
+        "filter.p_detect=0.9",
+        "filter.clutter_rate=2.0",
+        "filter.birth_weight=0",
+        "filter.gate_prob=0.999999999",
+    )
     kappa, pd, lam = 2.0 / 0.125, 0.9, 0.05
     Pp = np.eye(6) * 1e-4
     ppp = GaussianMixture(np.array([lam]), (m0 + 0.01)[None], Pp[None])
@@ -280,8 +313,13 @@ def test_tpmbm_global_hypothesis_weights_by_hand(make_cfg):
     Z = np.vstack([m0[:3] + [0.002, 0, 0], m0[:3] + [0.0, 0.012, 0.0]])
     qb = [multivariate_normal(m0[:3], P0[:3, :3] + model.R).pdf(z) for z in Z]
     e = [pd * lam * multivariate_normal(m0[:3] + 0.01, Pp[:3, :3] + model.R).pdf(z) for z in Z]
-    w = np.array([pd * qb[0] * (kappa + e[1]), pd * qb[1] * (kappa + e[0]),
-                  (1 - pd) * (kappa + e[0]) * (kappa + e[1])])
+    w = np.array(
+        [
+            pd * qb[0] * (kappa + e[1]),
+            pd * qb[1] * (kappa + e[0]),
+            (1 - pd) * (kappa + e[0]) * (kappa + e[1]),
+        ]
+    )
     w /= w.sum()
     out = filt.update(s, Z)
     got = sorted(np.exp([h.log_w for h in out.hyps]))

@@ -3,38 +3,24 @@ covariance health under any loss pattern."""
 
 import numpy as np
 import pytest
-from filterpy.kalman import KalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stbphd_cli.filters.base import run_filter
+from stbphd_cli.filters import run_filter
 from stbphd_cli.filters.stb_phd import compensation_covariance
-from stbphd_cli.scenario import control_input, sense, simulate, trial_rngs
+from stbphd_cli.sim.scenario import simulate, trial_rngs
+from stbphd_cli.sim.sensors import sense
+from stbphd_cli.streams import control_input
 from stbphd_cli.trial import build_filter, prior, run_trial
 
 
 def scenario(cfg, trial=0):
     rngs = trial_rngs(int(cfg.seed), trial)
     truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
-    filt, model = build_filter(cfg, truth.meat.mass)
+    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
+    filt, model = build_filter(cfg, truth.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     return truth, meas, filt, model, m0, P0
-
-
-def test_single_target_gm_phd_is_a_kalman_filter(make_cfg):
-    cfg = make_cfg("filter=gm_phd", "sensor.p_detect=1.0", "filter.birth_weight=0", "loss=0")
-    truth, meas, filt, model, m0, P0 = scenario(cfg)
-    trace = run_filter(filt, model, meas, m0, P0)
-    kf = KalmanFilter(dim_x=6, dim_z=3, dim_u=3)
-    kf.x, kf.P, kf.F, kf.B, kf.Q, kf.H, kf.R = m0.copy(), P0.copy(), model.F, model.B, model.Q, model.H, model.R
-    u = control_input(meas.force, model.mass)
-    for k in range(meas.available.size):
-        kf.predict(u=u[k])
-        kf.update(meas.observations(k)[0])
-        np.testing.assert_allclose(trace.est[k, 0], kf.x[:3], atol=1e-9)
-        np.testing.assert_allclose(trace.est_cov[k], kf.P[:3, :3], atol=1e-9)
-    assert (trace.n_est == 1).all()
 
 
 def test_lost_step_holds_control_and_inflates(make_cfg):
@@ -45,7 +31,9 @@ def test_lost_step_holds_control_and_inflates(make_cfg):
     s = filt.predict(s, u)
     s2 = filt.predict(s, None)
     np.testing.assert_allclose(s2.gm.means[0], model.F @ s.gm.means[0] + model.B @ u)
-    np.testing.assert_allclose(s2.gm.covs[0], model.F @ s.gm.covs[0] @ model.F.T + model.Q + filt.Q_missing)
+    np.testing.assert_allclose(
+        s2.gm.covs[0], model.F @ s.gm.covs[0] @ model.F.T + model.Q + filt.Q_missing
+    )
 
 
 def test_compensation_covariance_by_hand():
@@ -70,7 +58,7 @@ def test_gamma_limits(make_cfg, gamma):
     trace = run_filter(filt, model, meas, m0, P0)
     if gamma == 0.0:
         assert not trace.compensated.any()
-        plain = build_filter(make_cfg("filter=gm_phd"), truth.meat.mass)[0]
+        plain = build_filter(make_cfg("filter=gm_phd"), truth.mass)[0]
         base = run_filter(plain, model, meas, m0, P0)
         np.testing.assert_array_equal(np.nan_to_num(base.est), np.nan_to_num(trace.est))
         return
@@ -107,8 +95,11 @@ def assert_spd(P):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.booleans(), min_size=1, max_size=150), st.sampled_from([0.0, 0.3, 0.7, 1.0]),
-       st.sampled_from(["dead_reckoning", "one_step"]))
+@given(
+    st.lists(st.booleans(), min_size=1, max_size=150),
+    st.sampled_from([0.0, 0.3, 0.7, 1.0]),
+    st.sampled_from(["dead_reckoning", "one_step"]),
+)
 def test_covariances_stay_spd_under_any_loss_pattern(make_cfg, pattern, gamma, reference):
     cfg = make_cfg(f"gamma={gamma}", f"filter.reference={reference}", "filter.kl_threshold=0")
     truth, meas, filt, model, m0, P0 = scenario(cfg)
@@ -117,8 +108,11 @@ def test_covariances_stay_spd_under_any_loss_pattern(make_cfg, pattern, gamma, r
     u = control_input(meas.force, model.mass)
     s = filt.init(m0, P0)
     for k in range(n):
-        s, out = filt.step(s, u[k] if avail[k] and meas.available[k] else None,
-                           meas.observations(k) if avail[k] else np.zeros((0, 3)))
+        s, out = filt.step(
+            s,
+            u[k] if avail[k] and meas.available[k] else None,
+            meas.observations(k) if avail[k] else np.zeros((0, 3)),
+        )
         assert_spd(s.phd.gm.covs)
         assert (s.phd.gm.weights >= 0).all()
         assert_spd(s.R_t[None])

@@ -5,8 +5,14 @@ import pytest
 from filterpy.kalman import KalmanFilter
 from scipy import integrate, stats
 
-from stbphd_cli.gaussian import (GaussianMixture, gaussian_kl, kf_predict, kf_update, prune_merge_cap,
-                                 spd_inv)
+from stbphd_cli.filters.gaussian import (
+    GaussianMixture,
+    gaussian_kl,
+    kf_predict,
+    kf_update,
+    prune_merge_cap,
+    spd_inv,
+)
 
 
 def random_spd(rng, n):
@@ -73,7 +79,9 @@ def test_kl_three_dimensions_monte_carlo_and_identities():
 
 def test_merge_moment_matches_and_keeps_far_components():
     P = np.tile(np.eye(2) * 0.01, (3, 1, 1))
-    gm = GaussianMixture(np.array([0.6, 0.3, 0.1]), np.array([[0.0, 0.0], [0.05, 0.0], [5.0, 5.0]]), P)
+    gm = GaussianMixture(
+        np.array([0.6, 0.3, 0.1]), np.array([[0.0, 0.0], [0.05, 0.0], [5.0, 5.0]]), P
+    )
     out = prune_merge_cap(gm, prune=1e-3, merge=4.0, cap=10)
     assert out.size == 2
     np.testing.assert_allclose(out.weights, [0.9, 0.1])

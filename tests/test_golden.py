@@ -28,8 +28,20 @@ RUNS = {
     "fem": ["dynamics=fem", "trials=2"],
     "recording": ["source=recording", f"recording.path={DATA / 'synthetic_grasp.csv'}"],
     "posture": ["controller=posture", "trials=1"],
-    **{f"filter_{f}": [f"filter={f}", "trials=1", "loss=0.1", "sensor.clutter_rate=0.5"]
-       for f in ("gm_phd", "kf", "lmb", "phd_ha", "smc_phd", "starting_point", "stb_phd", "tpmbm", "ukf")},
+    **{
+        f"filter_{f}": [f"filter={f}", "trials=1", "loss=0.1", "sensor.clutter_rate=0.5"]
+        for f in (
+            "gm_phd",
+            "kf",
+            "lmb",
+            "phd_ha",
+            "smc_phd",
+            "starting_point",
+            "stb_phd",
+            "tpmbm",
+            "ukf",
+        )
+    },
 }
 WRITE = os.environ.get("STBPHD_WRITE_GOLDEN") == "1"
 
@@ -37,7 +49,9 @@ WRITE = os.environ.get("STBPHD_WRITE_GOLDEN") == "1"
 def cpu() -> str:
     try:
         with open("/proc/cpuinfo") as f:
-            return next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "")
+            return next(
+                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), ""
+            )
     except OSError:
         return platform.processor()
 
@@ -62,7 +76,9 @@ def test_parquet_data_equals_the_golden_copy(make_cfg, tmp_path, name):
         if WRITE:
             GOLDEN.mkdir(exist_ok=True)
             got.to_parquet(path, index=False)
-            (GOLDEN / "machine.json").write_text(json.dumps({"cpu": cpu(), "machine": platform.machine()}) + "\n")
+            (GOLDEN / "machine.json").write_text(
+                json.dumps({"cpu": cpu(), "machine": platform.machine()}) + "\n"
+            )
             continue
         want = pd.read_parquet(path)
         missing = set(want.columns) - set(got.columns)

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from stbphd_cli.registry import DROPOUT, FILTERS, load_plugins
+from stbphd_cli.plugins import load_plugins
+from stbphd_cli.registry import DROPOUT, FILTERS
 from stbphd_cli.run import job_keys, run_job
 
 load_plugins()
@@ -35,13 +36,16 @@ def test_loss_is_the_stationary_loss_of_the_scenario_that_ran(make_cfg, name):
     assert keys["loss"] == (0.0 if name == "none" else 0.2)
 
 
-@pytest.mark.parametrize("overrides, mass", [
-    ((), 975.0 * 0.03),                       # sim_cut: from its volume
-    (("meat=pork_5_42",), 5.42),              # the preset's mass
-    (("mass=5.74",), 5.74),                   # the shorthand
-    (("meat.volume=0.02",), 975.0 * 0.02),    # a group-level override of the volume
-    (("meat=pork_5_25", "meat.mass=6.0"), 6.0),  # a group-level override of the mass
-])
+@pytest.mark.parametrize(
+    "overrides, mass",
+    [
+        ((), 975.0 * 0.03),  # sim_cut: from its volume
+        (("meat=pork_5_42",), 5.42),  # the preset's mass
+        (("mass=5.74",), 5.74),  # the shorthand
+        (("meat.volume=0.02",), 975.0 * 0.02),  # a group-level override of the volume
+        (("meat=pork_5_25", "meat.mass=6.0"), 6.0),  # a group-level override of the mass
+    ],
+)
 def test_mass_is_the_mass_the_run_used(make_cfg, overrides, mass):
     """Catches a label that is NaN or the shorthand when the mass came from elsewhere."""
     assert job_keys(make_cfg(*overrides), 0)["mass"] == pytest.approx(mass, rel=1e-15)
@@ -51,12 +55,22 @@ def test_mass_is_the_mass_the_run_used(make_cfg, overrides, mass):
 def test_the_loss_label_is_what_was_lost(make_cfg, tmp_path, name, burst):
     """Over 4,000 steps the measured loss fraction of a run agrees with its `loss` label
     (binomial / Markov-chain spread); a label that disagrees with what ran fails."""
-    cfg = make_cfg("filter=kf", f"dropout={name}", "dropout.rate=0.12", f"dropout.burst_len={burst}",
-                   "loss=0.3", "T=200", "trials=1", "progress=false")
+    cfg = make_cfg(
+        "filter=kf",
+        f"dropout={name}",
+        "dropout.rate=0.12",
+        f"dropout.burst_len={burst}",
+        "loss=0.3",
+        "T=200",
+        "trials=1",
+        "progress=false",
+    )
     s = run_job(cfg, tmp_path)
     assert s["loss"].iloc[0] == 0.12
     assert s["loss_fraction"].iloc[0] == pytest.approx(0.12, abs=0.04)
-    none = run_job(make_cfg("filter=kf", "dropout=none", "loss=0.3", "trials=1", "progress=false"),
-                   tmp_path / "none")
+    none = run_job(
+        make_cfg("filter=kf", "dropout=none", "loss=0.3", "trials=1", "progress=false"),
+        tmp_path / "none",
+    )
     assert none["loss"].iloc[0] == 0.0 and none["loss_fraction"].iloc[0] == 0.0
     assert np.isnan(none["gamma"].iloc[0])

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stbphd_cli.metrics import atcd, nees, ospa, set_distance
+from stbphd_cli.scoring.metrics import atcd, nees, ospa, set_distance
 
 
 def ospa_brute(X, Y, c, p):
@@ -16,14 +16,21 @@ def ospa_brute(X, Y, c, p):
         return 0.0
     if m > n:
         X, Y, m, n = Y, X, n, m
-    best = min(sum(min(c, np.linalg.norm(X[i] - Y[pi[i]])) ** p for i in range(m))
-               for pi in itertools.permutations(range(n)))
+    best = min(
+        sum(min(c, np.linalg.norm(X[i] - Y[pi[i]])) ** p for i in range(m))
+        for pi in itertools.permutations(range(n))
+    )
     return ((best + c**p * (n - m)) / n) ** (1 / p)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 5), st.integers(0, 5), st.floats(0.1, 3.0), st.sampled_from([1.0, 2.0, 3.0]),
-       st.integers(0, 10_000))
+@given(
+    st.integers(0, 5),
+    st.integers(0, 5),
+    st.floats(0.1, 3.0),
+    st.sampled_from([1.0, 2.0, 3.0]),
+    st.integers(0, 10_000),
+)
 def test_ospa_equals_brute_force(m, n, c, p, seed):
     rng = np.random.default_rng(seed)
     X, Y = rng.normal(size=(m, 3)), rng.normal(size=(n, 3))
@@ -59,4 +66,6 @@ def test_nees_of_a_consistent_estimator_is_the_dimension():
     P = np.diag([1.0, 2.0, 0.5])
     truth = np.zeros((100_000, 3))
     est = rng.multivariate_normal(np.zeros(3), P, size=truth.shape[0])
-    assert nees(est, np.broadcast_to(P, (truth.shape[0], 3, 3)), truth) == pytest.approx(3.0, rel=0.02)
+    assert nees(est, np.broadcast_to(P, (truth.shape[0], 3, 3)), truth) == pytest.approx(
+        3.0, rel=0.02
+    )

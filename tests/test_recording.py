@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from test_cli import run_dirs, stbphd
 
-from stbphd_cli.export import bag_overrides, export
-from stbphd_cli.recording import COG, TRUE, wrench_cog
+from stbphd_cli.recordings.export import bag_overrides, export
+from stbphd_cli.recordings.readers import COG, TRUE, wrench_cog
 from stbphd_cli.run import run_job
 from stbphd_cli.trial import run_trial
-from test_cli import run_dirs, stbphd
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "recordings"
 
@@ -24,7 +24,9 @@ def simulated(tmp_path_factory, make_cfg):
     return run_dir, est
 
 
-@pytest.mark.parametrize("fmt, name", [("csv", "r.csv"), ("parquet", "r.parquet"), ("rosbag", "r_bag")])
+@pytest.mark.parametrize(
+    "fmt, name", [("csv", "r.csv"), ("parquet", "r.parquet"), ("rosbag", "r_bag")]
+)
 def test_round_trip_gives_the_same_estimates(simulated, tmp_path, make_cfg, fmt, name):
     run_dir, est = simulated
     out = export(run_dir, 0, fmt, tmp_path / name)
@@ -52,6 +54,7 @@ def nan_at(col, row):
     def f(d):
         d.loc[row, col] = np.nan
         return d
+
     return f
 
 
@@ -59,6 +62,7 @@ def set_time(row, src):
     def f(d):
         d.loc[row, "time"] = d.loc[src, "time"]
         return d
+
     return f
 
 
@@ -66,6 +70,7 @@ def scale_force(k):
     def f(d):
         d[["fx", "fy", "fz"]] *= k
         return d
+
     return f
 
 
@@ -79,19 +84,25 @@ def inf_cog(d):
     return d
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda d: d.rename(columns={"fx": "Fx"}), "missing column(s) fx (found: time, Fx"),
-    (lambda d: d.drop(columns=["cog_x", "cog_y", "cog_z", "grip_x", "grip_y", "grip_z"]), "no CoG observation"),
-    (nan_at("fy", 17), "non-finite value nan in column 'fy' at row 18"),
-    (inf_cog, "infinite value in column 'cog_y' at row 4"),
-    (set_time(11, 9), "time goes backwards at row 12"),
-    (set_time(11, 10), "duplicate timestamp"),
-    (scale_force(1000.0), "looks like mN: divide by 1000"),
-    (scale_force(0.001), "looks like kN"),
-    (lambda d: None, "the file is empty"),
-    (lambda d: d.iloc[0:0], "the file has no rows"),
-    (shift_time, "irregular sampling at row 21"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda d: d.rename(columns={"fx": "Fx"}), "missing column(s) fx (found: time, Fx"),
+        (
+            lambda d: d.drop(columns=["cog_x", "cog_y", "cog_z", "grip_x", "grip_y", "grip_z"]),
+            "no CoG observation",
+        ),
+        (nan_at("fy", 17), "non-finite value nan in column 'fy' at row 18"),
+        (inf_cog, "infinite value in column 'cog_y' at row 4"),
+        (set_time(11, 9), "time goes backwards at row 12"),
+        (set_time(11, 10), "duplicate timestamp"),
+        (scale_force(1000.0), "looks like mN: divide by 1000"),
+        (scale_force(0.001), "looks like kN"),
+        (lambda d: None, "the file is empty"),
+        (lambda d: d.iloc[0:0], "the file has no rows"),
+        (shift_time, "irregular sampling at row 21"),
+    ],
+)
 def test_malformed_recording_is_one_line_exit_2(tmp_path, change, needle):
     path = write_variant(tmp_path, change)
     work = tmp_path / "work"
@@ -104,8 +115,13 @@ def test_malformed_recording_is_one_line_exit_2(tmp_path, change, needle):
 
 
 def test_bag_without_the_named_topic(tmp_path):
-    r = stbphd("run", "source=recording", f"recording.path={DATA / 'synthetic_grasp_bag'}",
-               "recording.cog_topic=/camera/cog", cwd=tmp_path)
+    r = stbphd(
+        "run",
+        "source=recording",
+        f"recording.path={DATA / 'synthetic_grasp_bag'}",
+        "recording.cog_topic=/camera/cog",
+        cwd=tmp_path,
+    )
     assert r.returncode == 2 and "topic '/camera/cog' (cog) is not in the bag" in r.stderr
     assert not any(tmp_path.iterdir())
 
@@ -117,15 +133,20 @@ def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
     are lost. Catches a resampler that drops, shifts or nearest-neighbours the samples."""
     path = write_variant(tmp_path, shift_time, "irregular.csv")
     raw = pd.read_csv(path)
-    truth, meas, trace, summary, _ = run_trial(make_cfg("source=recording", f"recording.path={path}",
-                                                        "recording.resample=true"), 0)
+    truth, meas, trace, summary, _ = run_trial(
+        make_cfg("source=recording", f"recording.path={path}", "recording.resample=true"), 0
+    )
     t_raw = raw["time"].to_numpy()
     t0 = float(raw["prior_t"].iloc[0])
     grid = t0 + 0.05 * (np.arange(meas.available.size) + 1)
     i = np.searchsorted(t_raw, grid - 1e-9)
-    exact = (i < t_raw.size) & np.isclose(t_raw[np.minimum(i, t_raw.size - 1)], grid, atol=1e-9, rtol=0)
+    exact = (i < t_raw.size) & np.isclose(
+        t_raw[np.minimum(i, t_raw.size - 1)], grid, atol=1e-9, rtol=0
+    )
     inside = (i > 0) & (i < t_raw.size)
-    gap = np.where(inside, t_raw[np.minimum(i, t_raw.size - 1)] - t_raw[np.maximum(i - 1, 0)], np.inf)
+    gap = np.where(
+        inside, t_raw[np.minimum(i, t_raw.size - 1)] - t_raw[np.maximum(i - 1, 0)], np.inf
+    )
     expect_avail = exact | (inside & (gap < 1.5 * 0.05))
     np.testing.assert_array_equal(meas.available, expect_avail)
     assert meas.available.mean() > 0.9  # interpolated, not dropped
@@ -136,8 +157,13 @@ def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
 
 
 def test_recording_without_truth_gives_estimates_and_marks_metrics_unavailable(tmp_path):
-    r = stbphd("run", "source=recording", f"recording.path={DATA / 'synthetic_grasp_no_truth.csv'}",
-               "progress=false", cwd=tmp_path)
+    r = stbphd(
+        "run",
+        "source=recording",
+        f"recording.path={DATA / 'synthetic_grasp_no_truth.csv'}",
+        "progress=false",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert "n/a (no ground truth)" in r.stderr
     (d,) = run_dirs(tmp_path)
@@ -149,7 +175,9 @@ def test_recording_without_truth_gives_estimates_and_marks_metrics_unavailable(t
     r = stbphd("report", str(tmp_path / "outputs"), "--out", str(tmp_path / "rep"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     text = (tmp_path / "rep" / "recordings.md").read_text()
-    assert "synthetic_grasp_no_truth.csv" in text and "n/a: the recording has no ground truth" in text
+    assert (
+        "synthetic_grasp_no_truth.csv" in text and "n/a: the recording has no ground truth" in text
+    )
 
 
 def test_wrench_cog_by_hand():
@@ -157,8 +185,11 @@ def test_wrench_cog_by_hand():
     d = np.array([0.01, -0.02, -0.03])
     tq = np.cross(d, F[0])[None]
     along = d @ F[0] / np.linalg.norm(F[0])
-    np.testing.assert_allclose(wrench_cog(F, tq, np.array([[0.2, 0.1, 0.3]]), along)[0],
-                               np.array([0.2, 0.1, 0.3]) + d, atol=1e-15)
+    np.testing.assert_allclose(
+        wrench_cog(F, tq, np.array([[0.2, 0.1, 0.3]]), along)[0],
+        np.array([0.2, 0.1, 0.3]) + d,
+        atol=1e-15,
+    )
 
 
 def test_tare_removes_the_sensor_bias(tmp_path, make_cfg):
@@ -173,8 +204,15 @@ def test_tare_removes_the_sensor_bias(tmp_path, make_cfg):
     pre[["tx", "ty", "tz"]] = bias_t
     pre[["grip_x", "grip_y", "grip_z"]] = df.loc[0, ["grip_x", "grip_y", "grip_z"]].to_numpy()
     pd.concat([pre, tared]).to_csv(tmp_path / "tare.csv", index=False, float_format="%.17g")
-    a = run_trial(make_cfg("source=recording", f"recording.path={DATA / 'synthetic_grasp.csv'}"), 0)[2]
-    b = run_trial(make_cfg("source=recording", f"recording.path={tmp_path / 'tare.csv'}", "recording.tare_s=0.26"), 0)[2]
+    a = run_trial(
+        make_cfg("source=recording", f"recording.path={DATA / 'synthetic_grasp.csv'}"), 0
+    )[2]
+    b = run_trial(
+        make_cfg(
+            "source=recording", f"recording.path={tmp_path / 'tare.csv'}", "recording.tare_s=0.26"
+        ),
+        0,
+    )[2]
     np.testing.assert_allclose(np.nan_to_num(b.first), np.nan_to_num(a.first), atol=1e-9)
 
 
@@ -188,16 +226,30 @@ def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
     script = DATA.parent.parent / "scripts" / "make_sample_recordings.py"
     runpy.run_path(str(script), run_name="sample")["main"](tmp_path)
     same = {"check_exact": False, "rtol": 1e-12, "atol": 1e-15}
-    for name in ("synthetic_grasp.csv", "synthetic_grasp_no_truth.csv", "synthetic_grasp_wrench_only.csv"):
-        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / name), pd.read_csv(DATA / name), **same)
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "synthetic_grasp.parquet"),
-                                  pd.read_parquet(DATA / "synthetic_grasp.parquet"), **same)
-    from stbphd_cli.recording import read_bag
-
+    for name in (
+        "synthetic_grasp.csv",
+        "synthetic_grasp_no_truth.csv",
+        "synthetic_grasp_wrench_only.csv",
+    ):
+        pd.testing.assert_frame_equal(
+            pd.read_csv(tmp_path / name), pd.read_csv(DATA / name), **same
+        )
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "synthetic_grasp.parquet"),
+        pd.read_parquet(DATA / "synthetic_grasp.parquet"),
+        **same,
+    )
     from omegaconf import OmegaConf
 
-    rc = OmegaConf.create({"wrench_topic": "/ft_sensor/wrench", "cog_topic": "/cog", "truth_topic": "/cog_truth"})
-    pd.testing.assert_frame_equal(read_bag(tmp_path / "synthetic_grasp_bag", rc),
-                                  read_bag(DATA / "synthetic_grasp_bag", rc), **same)
+    from stbphd_cli.recordings.readers import read_bag
+
+    rc = OmegaConf.create(
+        {"wrench_topic": "/ft_sensor/wrench", "cog_topic": "/cog", "truth_topic": "/cog_truth"}
+    )
+    pd.testing.assert_frame_equal(
+        read_bag(tmp_path / "synthetic_grasp_bag", rc),
+        read_bag(DATA / "synthetic_grasp_bag", rc),
+        **same,
+    )
     assert set(COG + TRUE) <= set(pd.read_csv(DATA / "synthetic_grasp.csv").columns)
     assert "SYNTHETIC" in (DATA / "README.md").read_text()

@@ -10,24 +10,47 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
+from test_cli import stbphd
 
 from stbphd_cli.io import write_parquet
-from stbphd_cli.report import mean_ci, paper_values, write_report
-from test_cli import stbphd
+from stbphd_cli.report.tables import mean_ci, paper_values
+from stbphd_cli.report.write import write_report
 
 
 def fake_run(root: Path, name: str, tag: str, rows: list[dict], digest: str) -> Path:
     d = root / name
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "config.yaml").write_text("tag: " + tag + "\n")
-    base = {"filter": "stb_phd", "family": "x", "source": "simulator", "dynamics": "point_mass",
-            "meat": "sim_cut", "dropout": "bernoulli", "sensor": "ft_camera", "loss": 0.05,
-            "mass": np.nan, "gamma": 0.7, "seed": 0, "tag": tag, "has_truth": True,
-            "mass_kg": 29.25, "comp_time_s": 0.01, "ospa_pct": 1.0, "atcd_pct": 1.0, "mean_error_cm": 1.0}
+    base = {
+        "filter": "stb_phd",
+        "family": "x",
+        "source": "simulator",
+        "dynamics": "point_mass",
+        "meat": "sim_cut",
+        "dropout": "bernoulli",
+        "sensor": "ft_camera",
+        "loss": 0.05,
+        "mass": np.nan,
+        "gamma": 0.7,
+        "seed": 0,
+        "tag": tag,
+        "has_truth": True,
+        "mass_kg": 29.25,
+        "comp_time_s": 0.01,
+        "ospa_pct": 1.0,
+        "atcd_pct": 1.0,
+        "mean_error_cm": 1.0,
+    }
     summary = pd.DataFrame([{**base, "trial": i, **r} for i, r in enumerate(rows)])
     n = len(rows)
-    steps = pd.DataFrame({"trial": np.repeat(np.arange(n), 3), "t": np.tile([0.05, 0.1, 0.15], n),
-                          "error_cm": 1.0, "available": True})
+    steps = pd.DataFrame(
+        {
+            "trial": np.repeat(np.arange(n), 3),
+            "t": np.tile([0.05, 0.1, 0.15], n),
+            "error_cm": 1.0,
+            "available": True,
+        }
+    )
     for c in ("true", "est"):
         for a in "xyz":
             steps[f"{c}_{a}_m"] = 0.1
@@ -53,21 +76,29 @@ def test_report_tables_from_synthetic_runs(tmp_path, caplog):
     for i, (g, vals) in enumerate(ospa.items()):
         fake_run(root, f"g{i}", "table5", [{"gamma": g, "ospa_pct": v} for v in vals], f"h{i}")
     # A re-run of the same config (same hash), newer: it replaces the first.
-    fake_run(root, "g0_rerun", "table5", [{"gamma": 0.0, "ospa_pct": v} for v in (20.0, 22.0)], "h0")
+    fake_run(
+        root, "g0_rerun", "table5", [{"gamma": 0.0, "ospa_pct": v} for v in (20.0, 22.0)], "h0"
+    )
     # A broken run: its summary is gone.
     broken = fake_run(root, "broken", "table5", [{"gamma": 0.3, "ospa_pct": 1.0}], "hb")
     (broken / "summary.parquet").unlink()
     with caplog.at_level(logging.WARNING, logger="stbphd"):
         written = write_report([root], tmp_path / "report")
-    assert any("skipping incomplete run" in r.message and "broken" in r.message for r in caplog.records)
+    assert any(
+        "skipping incomplete run" in r.message and "broken" in r.message for r in caplog.records
+    )
     t5 = pd.read_csv(tmp_path / "report" / "table5.csv")
     row = t5.set_index("row")
     assert row.loc["gamma=0.7", "ospa_pct_mean"] == pytest.approx(5.0)
-    assert row.loc["gamma=0.7", "ospa_pct_ci95"] == pytest.approx(stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3))
+    assert row.loc["gamma=0.7", "ospa_pct_ci95"] == pytest.approx(
+        stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3)
+    )
     assert row.loc["gamma=0.7", "ospa_pct_n"] == 3
     assert row.loc["gamma=0", "ospa_pct_mean"] == pytest.approx(21.0)  # the re-run, not the first
     assert row.loc["gamma=0.3", "ospa_pct_n"] == 0  # only the broken run had it
-    assert row.loc["gamma=0.7", "ospa_pct_paper"] == paper_values("table5")[("gamma=0.7", "ospa_pct")]
+    assert (
+        row.loc["gamma=0.7", "ospa_pct_paper"] == paper_values("table5")[("gamma=0.7", "ospa_pct")]
+    )
     md = (tmp_path / "report" / "table5.md").read_text()
     parsed = pd.read_csv(io.StringIO(md.replace("|", ",")), skiprows=[1]).iloc[:, 1:-1]
     parsed.columns = [c.strip() for c in parsed.columns]

@@ -11,11 +11,12 @@ ss = pytest.importorskip("stonesoup")
 from stonesoup.metricgenerator.ospametric import GOSPAMetric  # noqa: E402
 from stonesoup.types.array import StateVector  # noqa: E402
 from stonesoup.types.state import State  # noqa: E402
-from stbphd_cli.crosscheck import stonesoup_gm_phd  # noqa: E402
 
-from stbphd_cli.filters.base import run_filter  # noqa: E402
-from stbphd_cli.metrics import gospa  # noqa: E402
-from stbphd_cli.scenario import sense, simulate, trial_rngs  # noqa: E402
+from stbphd_cli.crosscheck import stonesoup_gm_phd  # noqa: E402
+from stbphd_cli.filters import run_filter  # noqa: E402
+from stbphd_cli.scoring.metrics import gospa  # noqa: E402
+from stbphd_cli.sim.scenario import simulate, trial_rngs  # noqa: E402
+from stbphd_cli.sim.sensors import sense  # noqa: E402
 from stbphd_cli.trial import build_filter, prior  # noqa: E402
 
 
@@ -27,15 +28,27 @@ def test_gm_phd_matches_stone_soup(make_cfg, clutter, cap_weights, tol):
     (measured 2e-16 m without clutter, 6e-10 m with). Stone Soup's stock reducer caps a
     merged weight at 1, which shifts the next step's missed-detection weight from
     (1 - p_D) / p_D to (1 - p_D): within 1e-5 m (measured 2.5e-6 m)."""
-    cfg = make_cfg("filter=gm_phd", "loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}")
+    cfg = make_cfg(
+        "filter=gm_phd", "loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}"
+    )
     rngs = trial_rngs(0, 0)
     truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg, rngs)
-    filt, model = build_filter(cfg, truth.meat.mass)
+    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
+    filt, model = build_filter(cfg, truth.mass)
     m0, P0 = prior(cfg, truth, rngs["filter"])
     ours = run_filter(filt, model, meas, m0, P0).est[:, 0]
-    theirs = stonesoup_gm_phd(model, meas, m0, P0, filt.p_detect, filt.kappa, filt.merge_threshold,
-                              filt.max_components, filt.prune_threshold, cap_weights)
+    theirs = stonesoup_gm_phd(
+        model,
+        meas,
+        m0,
+        P0,
+        filt.p_detect,
+        filt.kappa,
+        filt.merge_threshold,
+        filt.max_components,
+        filt.prune_threshold,
+        cap_weights,
+    )
     np.testing.assert_array_equal(np.isnan(ours), np.isnan(theirs))
     np.testing.assert_allclose(ours, theirs, atol=tol)
 
@@ -50,6 +63,8 @@ def test_gospa_matches_stone_soup(seed):
         return
     t = datetime.datetime(2026, 1, 1)
     metric = GOSPAMetric(c=c, p=p)
-    res, _ = metric.compute_gospa_metric([State(StateVector(x), timestamp=t) for x in X],
-                                         [State(StateVector(y), timestamp=t) for y in Y])
+    res, _ = metric.compute_gospa_metric(
+        [State(StateVector(x), timestamp=t) for x in X],
+        [State(StateVector(y), timestamp=t) for y in Y],
+    )
     assert gospa(X, Y, c, p) == pytest.approx(res.value["distance"], rel=1e-9, abs=1e-12)

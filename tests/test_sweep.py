@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from test_cli import EXE, run_dirs, stbphd
 
 from stbphd_cli.cache import cached, entry_path, load_entry
 from stbphd_cli.run import TIMING_COLUMNS
-from test_cli import EXE, run_dirs, stbphd
 
 SWEEP = ["-m", "loss=0.05,0.15", "filter=stb_phd,gm_phd", "trials=3", "progress=false"]
 
@@ -33,12 +33,27 @@ def have(module: str) -> bool:
 
 LAUNCHERS = [
     pytest.param("basic", []),
-    pytest.param("joblib", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
-                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_joblib_launcher"), reason="[joblib] extra")),
-    pytest.param("submitit_local", ["hydra/launcher=submitit_local"],
-                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_submitit_launcher"), reason="[slurm] extra")),
-    pytest.param("ray", ["hydra/launcher=ray"],
-                 marks=pytest.mark.skipif(not have("hydra_plugins.hydra_ray_launcher"), reason="[ray] extra")),
+    pytest.param(
+        "joblib",
+        ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
+        marks=pytest.mark.skipif(
+            not have("hydra_plugins.hydra_joblib_launcher"), reason="[joblib] extra"
+        ),
+    ),
+    pytest.param(
+        "submitit_local",
+        ["hydra/launcher=submitit_local"],
+        marks=pytest.mark.skipif(
+            not have("hydra_plugins.hydra_submitit_launcher"), reason="[slurm] extra"
+        ),
+    ),
+    pytest.param(
+        "ray",
+        ["hydra/launcher=ray"],
+        marks=pytest.mark.skipif(
+            not have("hydra_plugins.hydra_ray_launcher"), reason="[ray] extra"
+        ),
+    ),
 ]
 
 
@@ -62,10 +77,22 @@ def test_launchers_give_identical_summaries(tmp_path, basic_result, name, extra)
 
 @pytest.mark.slow
 def test_sigkill_then_rerun_completes_every_job_once(tmp_path):
-    args = [str(EXE), "run", "-m", "loss=0,0.05,0.1,0.15,0.2,0.25", "trials=40", "progress=false",
-            "hydra.sweep.dir=sw"]
-    p = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True)
+    args = [
+        str(EXE),
+        "run",
+        "-m",
+        "loss=0,0.05,0.1,0.15,0.2,0.25",
+        "trials=40",
+        "progress=false",
+        "hydra.sweep.dir=sw",
+    ]
+    p = subprocess.Popen(
+        args,
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.time() + 240
     while len(list((tmp_path / "sw").glob("*/summary.parquet"))) < 2 and time.time() < deadline:
         time.sleep(0.05)
@@ -85,20 +112,49 @@ def test_sigkill_then_rerun_completes_every_job_once(tmp_path):
         losses.append(s["loss"].iloc[0])
         assert not list(d.glob(".*.tmp"))
     assert sorted(losses) == [0, 0.05, 0.1, 0.15, 0.2, 0.25]
-    forced = subprocess.run(args + ["force=true", "trials=40"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    forced = subprocess.run(
+        args + ["force=true", "trials=40"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert "ran 6, skipped 0" in forced.stdout + forced.stderr
 
 
-def test_a_failed_job_does_not_stop_the_others(tmp_path):
-    r = stbphd("run", "-m", "filter=lmb", "filter.noise_weights=[1],[1,2]", "loss=0.05,0.1", "trials=1",
-               "progress=false", "hydra.sweep.dir=sw", cwd=tmp_path)
-    assert r.returncode == 1
-    assert "2 job(s) failed" in r.stderr and "filter.noise_weights=[1,2]" in r.stderr
-    assert "ran 2, skipped 0 (already complete), failed 2" in r.stdout + r.stderr
+def test_a_failed_job_does_not_stop_the_others(tmp_path, monkeypatch, capfd):
+    """A job that fails at run time (here: an injected error in the filter's build for one
+    value, since every bad config is refused before the sweep starts) is reported with its
+    overrides; the other jobs run; exit code 1. fail_fast stops at the first failure."""
+    from stbphd_cli.cli import main
+    from stbphd_cli.filters.kalman import Kf
+
+    real = Kf.build.__func__
+
+    def build(cls, p, model):
+        if p.accel_std == 0.5:
+            raise RuntimeError("injected failure")
+        return real(cls, p, model)
+
+    monkeypatch.setattr(Kf, "build", classmethod(build))
+    monkeypatch.chdir(tmp_path)
+    sweep = [
+        "run",
+        "-m",
+        "filter=kf",
+        "filter.accel_std=0.01,0.5",
+        "loss=0.05,0.1",
+        "trials=1",
+        "progress=false",
+    ]
+    assert main([*sweep, "hydra.sweep.dir=sw"]) == 1
+    out = capfd.readouterr()
+    assert "2 job(s) failed" in out.err and "filter.accel_std=0.5" in out.err
+    assert "ran 2, skipped 0 (already complete), failed 2" in out.out + out.err
     assert len(run_dirs(tmp_path)) == 2
-    r = stbphd("run", "-m", "filter=lmb", "filter.noise_weights=[1],[1,2]", "trials=1", "fail_fast=true",
-               "progress=false", "hydra.sweep.dir=sw2", cwd=tmp_path)
-    assert r.returncode != 0
+    with pytest.raises(SystemExit) as stop:  # Hydra reports the error and exits
+        main([*sweep, "fail_fast=true", "hydra.sweep.dir=sw2"])
+    assert stop.value.code == 1 and "injected failure" in capfd.readouterr().err
 
 
 def build_slow(counter: Path):
@@ -107,6 +163,7 @@ def build_slow(counter: Path):
             f.write("x")
         time.sleep(0.5)
         return {"K": np.arange(1000.0).reshape(10, 100), "modes": np.eye(7)}
+
     return build
 
 

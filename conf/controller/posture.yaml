@@ -1,4 +1,4 @@
-# Posture correction from the filter's CoG estimate (stbphd_cli/controller.py): tilt the
+# Posture correction from the filter's CoG estimate (stbphd_cli/sim/controller.py): tilt the
 # gripper to bring the CoG under the grasp centre, within actuator limits.
 name: posture
 gain_per_s: 1.0

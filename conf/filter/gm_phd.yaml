@@ -1,7 +1,7 @@
 # Plain GM-PHD (Vo & Ma 2006) with the force as control input: STB-PHD without the
 # physics reference and the compensation.
-# Defaults not listed here come from the schema (stbphd_cli/filters/gm_phd.py or
-# gm_phd.py); `stbphd run filter=gm_phd --cfg job` shows them all.
+# Defaults not listed here come from the schema (stbphd_cli/filters/gm_phd.py and
+# filters/common.py); `stbphd run filter=gm_phd --cfg job` shows them all.
 defaults:
   - /filter_gm_phd_schema@_here_
   - _self_

@@ -1,6 +1,6 @@
 # GM-PHD with Sage-Husa adaptation of the observation-noise covariance (PHD-HA family).
-# Defaults not listed here come from the schema (stbphd_cli/filters/phd_ha.py or
-# gm_phd.py); `stbphd run filter=phd_ha --cfg job` shows them all.
+# Defaults not listed here come from the schema (stbphd_cli/filters/phd_ha.py and
+# filters/common.py); `stbphd run filter=phd_ha --cfg job` shows them all.
 defaults:
   - /filter_phd_ha_schema@_here_
   - _self_

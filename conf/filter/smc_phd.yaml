@@ -1,6 +1,6 @@
 # Particle (SMC) PHD filter (Vo, Singh & Doucet 2005), the DOA-AVS family.
-# Defaults not listed here come from the schema (stbphd_cli/filters/smc_phd.py or
-# gm_phd.py); `stbphd run filter=smc_phd --cfg job` shows them all.
+# Defaults not listed here come from the schema (stbphd_cli/filters/smc_phd.py and
+# filters/common.py); `stbphd run filter=smc_phd --cfg job` shows them all.
 defaults:
   - /filter_smc_phd_schema@_here_
   - _self_

@@ -1,6 +1,6 @@
 # Trajectory PMBM filter (Garcia-Fernandez et al. 2020), L-scan window of 5 states.
-# Defaults not listed here come from the schema (stbphd_cli/filters/tpmbm.py or
-# gm_phd.py); `stbphd run filter=tpmbm --cfg job` shows them all.
+# Defaults not listed here come from the schema (stbphd_cli/filters/tpmbm.py and
+# filters/common.py); `stbphd run filter=tpmbm --cfg job` shows them all.
 defaults:
   - /filter_tpmbm_schema@_here_
   - _self_

@@ -3,7 +3,8 @@ a full implicit solve (`mode: full`, the reference) or the reduced-order model o
 reduced.py (`mode: reduced`, for sweeps; the paper's 31^3 body). Choices in docs/method.md §9.
 
 - Mesh: a box of `nodes`^3 nodes, or the voxelised blob of `meat.shape=blob` (hexahedra,
-  scikit-fem ElementHex1, 2x2x2 Gauss points, exact on a box). K from scikit-fem's linear_elasticity with the Lame parameters of (E, nu).
+  scikit-fem ElementHex1, 2x2x2 Gauss points, exact on a box). K from scikit-fem's
+  linear_elasticity with the Lame parameters of (E, nu).
 - Mass: lumped, m_i = sum over the 8 elements around node i of (rho0 + delta_rho_e) V_e / 8,
   delta_rho the seeded zero-sum perturbation of meat.py at element centres (mass preserved).
 - Damping: stiffness-proportional C = beta K (beta = 2 zeta / omega_1 from `damping_ratio` at
@@ -31,14 +32,17 @@ import scipy.sparse as sp
 from stbphd_cli.dynamics import reduced as rd
 from stbphd_cli.dynamics.point_mass import PointMassState, tilt_matrix
 from stbphd_cli.dynamics.sparse import factorize
-from stbphd_cli.gripper import GripperPlan
-from stbphd_cli.meat import GRAVITY, MeatCut
+from stbphd_cli.fields import param
 from stbphd_cli.registry import DYNAMICS
+from stbphd_cli.sim.gripper import GripperPlan
+from stbphd_cli.sim.meat import MeatCut
+from stbphd_cli.units import GRAVITY, from_cm
 
 
 def shape_key(meat: MeatCut) -> str:
     sh = meat.shape
-    return f"{sh.kind}:{np.round(sh.half, 12).tolist()}:{np.round(sh.k, 12).tolist()}:{np.round(sh.phi, 12).tolist()}:{sh.eps}"
+    parts = [sh.kind, *(np.round(a, 12).tolist() for a in (sh.half, sh.k, sh.phi)), sh.eps]
+    return ":".join(map(str, parts))
 
 
 _FACTORS: dict = {}  # in-process cache of the K + K_c factorisation (see Fem.reference)
@@ -47,16 +51,36 @@ _FACTORS: dict = {}  # in-process cache of the K + K_c factorisation (see Fem.re
 @dataclass
 class FemParams:
     name: str = "fem"
-    nodes: int = 9  # nodes per side of the bounding box (the paper's body: 31)
-    element_size_cm: Optional[float] = None  # fixed voxel size instead: element count grows with volume
-    claw_radius_cm: float = 3.0
-    claw_stiffness_n_m: float = 2.0e4  # per claw, spread over its footprint
-    damping_ratio: float = 0.7  # of the claw-support mode, via C = beta K
+    nodes: int = param(
+        9, ge=3, le=31, doc="nodes per side of the bounding box (the paper's body: 31)"
+    )
+    element_size_cm: Optional[float] = param(
+        None,
+        gt=0,
+        nullable=True,
+        unit="cm",
+        doc="fixed voxel size instead: element count grows with volume",
+    )
+    claw_radius_cm: float = param(3.0, gt=0, unit="cm")
+    claw_stiffness_n_m: float = param(
+        2.0e4, gt=0, unit="N/m", doc="per claw, spread over its footprint"
+    )
+    damping_ratio: float = param(0.7, ge=0, doc="of the claw-support mode, via C = beta K")
     gravity: bool = True
-    cache_dir: Optional[str] = "outputs/cache"  # assembled stiffness, reused across trials; null: off
-    mode: str = "full"  # full: implicit solve of every dof; reduced: modes + static correction
-    modes: int = 10  # fixed-claw modes kept in the reduced model (the static correction covers the rest)
-    basis: str = "ritz"  # reference basis: ritz (2 x modes load-dependent Ritz vectors) or eigen (exact modes)
+    cache_dir: Optional[str] = (
+        "outputs/cache"  # assembled stiffness, reused across trials; null: off
+    )
+    mode: str = param(
+        "full",
+        choices=("full", "reduced"),
+        doc="full: implicit solve of every dof; reduced: modes + static correction",
+    )
+    modes: int = param(10, ge=1, doc="fixed-claw modes kept in the reduced model")
+    basis: str = param(
+        "ritz",
+        choices=("ritz", "eigen"),
+        doc="reference basis: ritz (2 x modes load-dependent Ritz vectors) or eigen (exact modes)",
+    )
 
 
 @dataclass(frozen=True)
@@ -111,7 +135,7 @@ class FemState:
 def box_mesh(dims: np.ndarray, centre: np.ndarray, n: int):
     from skfem import MeshHex
 
-    axes = [np.linspace(c - d / 2, c + d / 2, n) for c, d in zip(centre, dims)]
+    axes = [np.linspace(c - d / 2, c + d / 2, n) for c, d in zip(centre, dims, strict=True)]
     return MeshHex.init_tensor(*axes)
 
 
@@ -127,18 +151,24 @@ def body_mesh(meat: MeatCut, nodes: int, element_size: float | None):
         counts = np.maximum(2, np.round(ext / element_size).astype(int) + 1)
     else:
         counts = np.full(3, nodes)
-    axes = [np.linspace(c - e / 2, c + e / 2, n) for c, e, n in zip(meat.centre0, ext, counts)]
+    axes = [
+        np.linspace(c - e / 2, c + e / 2, n)
+        for c, e, n in zip(meat.centre0, ext, counts, strict=True)
+    ]
     full = MeshHex.init_tensor(*axes)
     if meat.shape.kind == "box":
         return full
     centres = full.p[:, full.t].mean(axis=1).T - meat.centre0
     t = full.t[:, meat.shape.inside(centres)]
     used, inv = np.unique(t, return_inverse=True)
-    return MeshHex(np.ascontiguousarray(full.p[:, used]), np.ascontiguousarray(inv.reshape(t.shape)))
+    return MeshHex(
+        np.ascontiguousarray(full.p[:, used]), np.ascontiguousarray(inv.reshape(t.shape))
+    )
 
 
-def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray,
-              radius: float) -> tuple[np.ndarray, np.ndarray]:
+def footprint(
+    mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The claw's patch: nodes of the boundary facets that face the claw (outward normal
     within 60 degrees of the horizontal claw direction) and lie within `radius` of the
     contact point, with their tributary areas (a quarter of each facet's area per node)."""
@@ -169,15 +199,7 @@ def footprint(mesh, X: np.ndarray, contact: np.ndarray, centre: np.ndarray,
 @dataclass(frozen=True)
 class Fem:
     Params: ClassVar[type] = FemParams
-    CHECKS: ClassVar[list] = [
-        ("nodes", lambda v: 3 <= v <= 31, "in [3, 31]"),
-        ("claw_radius_cm", lambda v: v > 0, "> 0"),
-        ("claw_stiffness_n_m", lambda v: v > 0, "> 0"),
-        ("damping_ratio", lambda v: v >= 0, ">= 0"),
-        ("mode", lambda v: v in ("full", "reduced"), "full or reduced"),
-        ("modes", lambda v: v >= 1, ">= 1"),
-        ("basis", lambda v: v in ("ritz", "eigen"), "ritz or eigen"),
-    ]
+    CHECKS: ClassVar[tuple] = ()
 
     meat: MeatCut
     tau: float
@@ -220,27 +242,49 @@ class Fem:
 
         from stbphd_cli.cache import cached
 
-        key = {"what": "stiffness", "backend": params.name, "nodes": int(params.nodes),
-               "element_size_cm": params.element_size_cm, "shape": shape_key(meat),
-               "dims": [round(float(d), 12) for d in meat.dims], "E": meat.E, "nu": meat.nu}
+        key = {
+            "what": "stiffness",
+            "backend": params.name,
+            "nodes": int(params.nodes),
+            "element_size_cm": params.element_size_cm,
+            "shape": shape_key(meat),
+            "dims": [round(float(d), 12) for d in meat.dims],
+            "E": meat.E,
+            "nu": meat.nu,
+        }
 
         def build():
             K, dofs = cls.stiffness(mesh, meat)
-            return {"data": K.data, "indices": K.indices, "indptr": K.indptr,
-                    "shape": np.array(K.shape), "dofs": dofs}
+            return {
+                "data": K.data,
+                "indices": K.indices,
+                "indptr": K.indptr,
+                "shape": np.array(K.shape),
+                "dofs": dofs,
+            }
 
         a = cached(Path(params.cache_dir), key, build)
-        return sp.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=tuple(a["shape"])), a["dofs"]
+        return sp.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=tuple(a["shape"])), a[
+            "dofs"
+        ]
 
     @classmethod
     def reference(cls, body: FemBody, meat: MeatCut, params):
         """The factorisation of K + K_c (kept in memory for the job: it does not depend on the
         trial's density) and the reference modes (on disk, keyed like the stiffness plus the
         claws), computed once with the uniform-density mass."""
-        key = (params.name, int(params.nodes), params.element_size_cm, shape_key(meat),
-               tuple(np.round(meat.dims, 12)), meat.E, meat.nu,
-               tuple(np.round(meat.claws - meat.centre0, 9).ravel()), float(params.claw_radius_cm),
-               float(params.claw_stiffness_n_m))
+        key = (
+            params.name,
+            int(params.nodes),
+            params.element_size_cm,
+            shape_key(meat),
+            tuple(np.round(meat.dims, 12)),
+            meat.E,
+            meat.nu,
+            tuple(np.round(meat.claws - meat.centre0, 9).ravel()),
+            float(params.claw_radius_cm),
+            float(params.claw_stiffness_n_m),
+        )
         if key not in _FACTORS:
             _FACTORS.clear()  # one body at a time: a 31^3 factor is ~2 GiB
             _FACTORS[key] = factorize(body.KKc)
@@ -252,22 +296,29 @@ class Fem:
         def build():
             if params.basis == "eigen":
                 return {"Phi": rd.reference_modes(body.KKc, solve, m_uniform, int(params.modes))}
-            return {"Phi": rd.ritz_vectors(solve, m_uniform, rd.load_vectors(body, uniform), 2 * int(params.modes))}
+            return {
+                "Phi": rd.ritz_vectors(
+                    solve, m_uniform, rd.load_vectors(body, uniform), 2 * int(params.modes)
+                )
+            }
 
         if params.cache_dir:
             from pathlib import Path
 
             from stbphd_cli.cache import cached
 
-            basis = cached(Path(params.cache_dir), {"what": "modes", "key": list(map(str, key))}, build)["Phi"]
+            basis = cached(
+                Path(params.cache_dir), {"what": "modes", "key": list(map(str, key))}, build
+            )["Phi"]
         else:
             basis = build()["Phi"]
         return solve, basis
 
     @classmethod
-    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
-              rng: np.random.Generator) -> "Fem":
-        h = float(params.element_size_cm) / 100 if params.element_size_cm else None
+    def build(
+        cls, params, meat: MeatCut, plan: GripperPlan, tau: float, rng: np.random.Generator
+    ) -> "Fem":
+        h = from_cm(float(params.element_size_cm)) if params.element_size_cm else None
         mesh = body_mesh(meat, int(params.nodes), h)
         X = mesh.p.T.copy()
         K, dofs = cls.cached_stiffness(mesh, meat, params)
@@ -282,7 +333,7 @@ class Fem:
         kc = np.zeros(n_dof)
         claw_nodes = []
         for c in meat.claws:
-            nodes, area = footprint(mesh, X, c, meat.centre0, float(params.claw_radius_cm) / 100)
+            nodes, area = footprint(mesh, X, c, meat.centre0, from_cm(float(params.claw_radius_cm)))
             w = float(params.claw_stiffness_n_m) * area / area.sum()
             for d in range(3):
                 kc[dofs[d, nodes]] += w
@@ -301,7 +352,9 @@ class Fem:
         red = None
         if params.mode == "reduced":
             if not params.gravity:
-                raise ValueError("dynamics.mode=reduced needs gravity (it is one of its load vectors)")
+                raise ValueError(
+                    "dynamics.mode=reduced needs gravity (it is one of its load vectors)"
+                )
             solve, basis = cls.reference(body, meat, params)
             red = rd.reduce(body, beta, int(params.modes), tau, basis, solve)
         return cls(meat, tau, body, X - plan.p[0], bool(params.gravity), red)
@@ -318,7 +371,9 @@ class Fem:
         """The grasp at rest relative to the gripper: the static sag (K + K_c) u0 = f_g
         (anchors at their grasp positions), moving with the gripper's initial velocity."""
         if self.reduced is not None:
-            return self.reduced_view(0, 0.0, plan, rd.static_state(self.reduced, rd.coefficients(np.zeros(3))))
+            return self.reduced_view(
+                0, 0.0, plan, rd.static_state(self.reduced, rd.coefficients(np.zeros(3)))
+            )
         b = self.body
         u = factorize(b.KKc)(self.gravity_load())
         w = np.zeros_like(u)
@@ -351,8 +406,10 @@ class Fem:
     def step(self, s: FemState, plan: GripperPlan, tilt: np.ndarray | None = None) -> FemState:
         if self.reduced is not None:
             if tilt is not None and np.any(tilt != 0):
-                raise ValueError("dynamics.mode=reduced models a translating gripper; with posture "
-                                 "correction use dynamics.mode=full")
+                raise ValueError(
+                    "dynamics.mode=reduced models a translating gripper; with posture "
+                    "correction use dynamics.mode=full"
+                )
             rs = rd.advance(self.reduced, s.u, rd.coefficients(plan.a[s.k]))
             return self.reduced_view(s.k + 1, s.t + self.tau, plan, rs)
         b, tau = self.body, self.tau
@@ -400,16 +457,23 @@ class Lattice(Fem):
         i, j = cells[:, pairs[:, 0]].ravel(), cells[:, pairs[:, 1]].ravel()
         d = X[j] - X[i]
         length2 = np.einsum("bi,bi->b", d, d) / h**2
-        share = np.where(np.isclose(length2, 1.0), 0.25, np.where(np.isclose(length2, 2.0), 0.5, 0.0))
+        share = np.where(
+            np.isclose(length2, 1.0), 0.25, np.where(np.isclose(length2, 2.0), 0.5, 0.0)
+        )
         keep = share > 0
         i, j, d, share = i[keep], j[keep], d[keep], share[keep]
-        blk = (k * share / np.einsum("bi,bi->b", d, d))[:, None, None] * d[:, :, None] * d[:, None, :]
+        blk = (
+            (k * share / np.einsum("bi,bi->b", d, d))[:, None, None] * d[:, :, None] * d[:, None, :]
+        )
         rows, cols, vals = [], [], []
         r3, c3 = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
         for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
             rows.append((3 * a[:, None, None] + r3).ravel())
             cols.append((3 * b[:, None, None] + c3).ravel())
             vals.append((sign * blk).ravel())
-        K = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+        K = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(3 * n, 3 * n),
+        )
         dofs = 3 * np.arange(n)[None, :] + np.arange(3)[:, None]
         return K, dofs

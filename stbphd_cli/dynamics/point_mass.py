@@ -14,25 +14,40 @@ with h = r_c(0) - p(0) the hold offset, k = M (2 pi f)^2, c = 2 zeta sqrt(k M), 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar, List
 
 import numpy as np
 
-from stbphd_cli.gripper import GripperPlan
-from stbphd_cli.meat import GRAVITY, MeatCut
+from stbphd_cli.fields import param
 from stbphd_cli.registry import DYNAMICS
+from stbphd_cli.sim.gripper import GripperPlan
+from stbphd_cli.sim.meat import MeatCut
+from stbphd_cli.units import GRAVITY, G
 
 
 @dataclass
 class PointMassParams:
     name: str = "point_mass"
-    grip_freq_hz: float = 1.5  # natural frequency f of the claw compliance
-    grip_damping_ratio: float = 0.7  # zeta
-    disturbance_rel: float = 0.01  # eps: disturbance amplitude as a fraction of M |g|
-    disturbance_freq_hz: List[float] = field(default_factory=lambda: [0.1, 0.6])  # f_j range
-    disturbance_modes: int = 3
-    disturbance_vertical: float = 0.3  # vertical share of each A_j (mass redistribution is mostly lateral)
+    grip_freq_hz: float = param(
+        1.5, gt=0, unit="Hz", doc="natural frequency f of the claw compliance"
+    )
+    grip_damping_ratio: float = param(0.7, ge=0, doc="zeta")
+    disturbance_rel: float = param(
+        0.01, ge=0, doc="eps: disturbance amplitude as a fraction of M |g|"
+    )
+    disturbance_freq_hz: List[float] = param(
+        [0.1, 0.6],
+        length=2,
+        rule=lambda v: 0 < v[0] <= v[1],
+        unit="Hz",
+        allowed="[f_min, f_max] with 0 < f_min <= f_max",
+        doc="range of the f_j",
+    )
+    disturbance_modes: int = param(3, ge=0)
+    disturbance_vertical: float = param(
+        0.3, ge=0, le=1, doc="vertical share of each A_j (mostly lateral)"
+    )
 
 
 @dataclass(frozen=True)
@@ -61,14 +76,7 @@ def tilt_matrix(tilt: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class PointMass:
     Params: ClassVar[type] = PointMassParams
-    CHECKS: ClassVar[list] = [
-        ("grip_freq_hz", lambda v: v > 0, "> 0"),
-        ("grip_damping_ratio", lambda v: v >= 0, ">= 0"),
-        ("disturbance_rel", lambda v: v >= 0, ">= 0"),
-        ("disturbance_freq_hz", lambda v: len(v) == 2 and 0 < v[0] <= v[1], "[f_min, f_max] with 0 < f_min <= f_max"),
-        ("disturbance_modes", lambda v: v >= 0, ">= 0"),
-        ("disturbance_vertical", lambda v: 0 <= v <= 1, "in [0, 1]"),
-    ]
+    CHECKS: ClassVar[tuple] = ()
 
     meat: MeatCut
     tau: float
@@ -80,8 +88,9 @@ class PointMass:
     phase: np.ndarray  # (J,)
 
     @classmethod
-    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float,
-              rng: np.random.Generator) -> "PointMass":
+    def build(
+        cls, params, meat: MeatCut, plan: GripperPlan, tau: float, rng: np.random.Generator
+    ) -> "PointMass":
         M = meat.mass
         k = M * (2 * np.pi * params.grip_freq_hz) ** 2
         c = 2 * params.grip_damping_ratio * np.sqrt(k * M)
@@ -89,7 +98,7 @@ class PointMass:
         d = rng.normal(size=(J, 3))
         d[:, 2] *= params.disturbance_vertical
         d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
-        amp = d * (M * 9.81 * params.disturbance_rel)
+        amp = d * (M * G * params.disturbance_rel)
         lo, hi = params.disturbance_freq_hz
         freq = rng.uniform(lo, hi, size=J)
         phase = rng.uniform(0, 2 * np.pi, size=J)
@@ -103,13 +112,21 @@ class PointMass:
         s = np.sin(2 * np.pi * self.freq * t + self.phase) - np.sin(self.phase)
         return s @ self.amp
 
-    def grasp_force(self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None) -> np.ndarray:
+    def grasp_force(
+        self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None
+    ) -> np.ndarray:
         M, k = self.meat.mass, s.k
         hold = self.hold if tilt is None else tilt_matrix(tilt) @ self.hold
-        return (M * (plan.a[k] - GRAVITY) + self.k * (plan.p[k] + hold - s.r)
-                + self.c * (plan.v[k] - s.v) + self.disturbance(s.t))
+        return (
+            M * (plan.a[k] - GRAVITY)
+            + self.k * (plan.p[k] + hold - s.r)
+            + self.c * (plan.v[k] - s.v)
+            + self.disturbance(s.t)
+        )
 
-    def step(self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None = None) -> PointMassState:
+    def step(
+        self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None = None
+    ) -> PointMassState:
         """Advance one step with the gripper at plan step s.k, tilted by `tilt` (2,) rad about
         x and y (the posture correction; None = upright): the claws hold the CoG at
         p + R(tilt) h."""

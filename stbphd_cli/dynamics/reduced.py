@@ -29,7 +29,7 @@ import scipy.sparse as sp
 from scipy.linalg import eigh, expm
 from scipy.sparse.linalg import LinearOperator, eigsh
 
-from stbphd_cli.meat import GRAVITY
+from stbphd_cli.units import GRAVITY
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,15 @@ def reference_modes(KK: sp.spmatrix, solve, m_dof: np.ndarray, n_modes: int) -> 
     n = KK.shape[0]
     OPinv = LinearOperator((n, n), matvec=lambda x: solve(np.asarray(x).ravel()), dtype=float)
     # tol 1e-8: the modes feed a Ritz update, machine precision buys nothing but restarts.
-    _, Phi = eigsh(KK, k=min(n_modes, n - 2), M=sp.diags(m_dof).tocsc(), sigma=0.0, which="LM",
-                   OPinv=OPinv, tol=1e-8)
+    _, Phi = eigsh(
+        KK,
+        k=min(n_modes, n - 2),
+        M=sp.diags(m_dof).tocsc(),
+        sigma=0.0,
+        which="LM",
+        OPinv=OPinv,
+        tol=1e-8,
+    )
     return Phi
 
 
@@ -89,11 +96,13 @@ def ritz_vectors(solve, m_dof: np.ndarray, G: np.ndarray, n_vectors: int) -> np.
         if not keep.any():
             break
         V = np.hstack([V, X @ (U[:, keep] / np.sqrt(w[keep]))])
-        X = solve(m_dof[:, None] * V[:, -int(keep.sum()):])
+        X = solve(m_dof[:, None] * V[:, -int(keep.sum()) :])
     return V[:, :n_vectors]
 
 
-def ritz(KK: sp.spmatrix, m_dof: np.ndarray, V: np.ndarray, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+def ritz(
+    KK: sp.spmatrix, m_dof: np.ndarray, V: np.ndarray, n_modes: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Rayleigh-Ritz in span(V): the n lowest (omega^2, M-normalised modes) of the projected
     problem (V^T (K + K_c) V) y = omega^2 (V^T M V) y. Exact when V holds the true modes; a
     new density field (new M) costs one small dense eigenproblem instead of a new Lanczos."""
@@ -116,7 +125,7 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
     PhiG = Phi.T @ G
     S = KG - Phi @ (PhiG / w2[:, None])
     Ad, Bd = np.empty((n_modes, 2, 2)), np.empty((n_modes, 2))
-    for i, (w, z) in enumerate(zip(omega, beta * omega / 2)):
+    for i, (w, z) in enumerate(zip(omega, beta * omega / 2, strict=True)):
         A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
         E = expm(A * tau)
         Ad[i] = E
@@ -129,8 +138,22 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
     cd = body.dofs[:, claw_nodes]
     force_q = np.stack([-(kc[cd[d]] @ Phi[cd[d]]) for d in range(3)])
     force_s = np.stack([-(kc[cd[d]] @ S[cd[d]]) for d in range(3)])
-    return Reduced(omega, Ad, Bd, PhiG, cog_q, cog_s, force_q, force_s, cd, body.X[claw_nodes],
-                   kc[cd], Phi[cd], S[cd], body.mass @ body.X / Mt)
+    return Reduced(
+        omega,
+        Ad,
+        Bd,
+        PhiG,
+        cog_q,
+        cog_s,
+        force_q,
+        force_s,
+        cd,
+        body.X[claw_nodes],
+        kc[cd],
+        Phi[cd],
+        S[cd],
+        body.mass @ body.X / Mt,
+    )
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,8 @@ def factorize(A: sp.spmatrix, prefer_cholmod: bool = True) -> Callable[[np.ndarr
         return cholesky(A)
     if not _WARNED:
         _WARNED.append(True)
-        log.warning("CHOLMOD (scikit-sparse) is not installed: using scipy's splu, which at "
-                    "31^3 nodes needs minutes and ~9 GiB per factorisation; `make cholmod` installs it")
+        log.warning(
+            "CHOLMOD (scikit-sparse) is not installed: using scipy's splu, which at "
+            "31^3 nodes needs minutes and ~9 GiB per factorisation; `make cholmod` installs it"
+        )
     return splu(A).solve

@@ -22,56 +22,32 @@ loop over a whole stream: what run_filter uses); the two give identical numbers 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import ClassVar, List, NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
+from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters.common import RfsParams, birth_cov, clutter_intensity, missing_cov
+from stbphd_cli.filters.gaussian import (
+    GaussianMixture,
+    gm_phd_predict,
+    gm_phd_update,
+    mv,
+    prune_merge_cap,
+    reduce_mixture,
+)
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, _merge, gm_phd_predict, gm_phd_update, mv, prune_merge_cap
 from stbphd_cli.registry import FILTERS
+from stbphd_cli.streams import Measurements
 
 
 @dataclass
-class GmPhdParams:
+class GmPhdParams(RfsParams):
     name: str = "gm_phd"
     family: str = "GM-PHD (Vo & Ma 2006) with force control input"
-    p_survival: float = 1.0
-    p_detect: float = 0.98
-    clutter_rate: float = 0.0  # mean false observations per step
-    workspace_cm: List[float] = field(default_factory=lambda: [0.0, 50.0, 0.0, 50.0, 0.0, 50.0])  # clutter region (from sensor)
-    accel_std: float = 0.01  # m/s^2, unmodelled acceleration sigma_a in Q
-    missing_accel_std: float = 0.05  # m/s^2, sigma_miss: covariance inflation of a lost step
-    init_pos_std_cm: float = 0.5  # prior std of the CoG at grasp
-    init_vel_std_cm_s: float = 0.5
-    birth_weight: float = 1e-3  # re-acquisition birth weight; 0 disables birth
-    birth_pos_std_cm: float = 5.0
-    birth_vel_std_cm_s: float = 5.0
-    prune_threshold: float = 1e-5
-    merge_threshold: float = 4.0  # Mahalanobis distance^2 for merging
-    max_components: int = 30
-    extract_threshold: float = 0.5  # a component with w > this is a CoG estimate
-
-
-GMPHD_CHECKS: list = [
-    ("p_survival", lambda v: 0 < v <= 1, "in (0, 1]"),
-    ("p_detect", lambda v: 0 < v <= 1, "in (0, 1]"),
-    ("clutter_rate", lambda v: v >= 0, ">= 0"),
-    ("accel_std", lambda v: v >= 0, ">= 0"),
-    ("missing_accel_std", lambda v: v >= 0, ">= 0"),
-    ("init_pos_std_cm", lambda v: v > 0, "> 0"),
-    ("init_vel_std_cm_s", lambda v: v > 0, "> 0"),
-    ("birth_weight", lambda v: v >= 0, ">= 0"),
-    ("birth_pos_std_cm", lambda v: v > 0, "> 0"),
-    ("birth_vel_std_cm_s", lambda v: v > 0, "> 0"),
-    ("prune_threshold", lambda v: 0 <= v < 1, "in [0, 1)"),
-    ("merge_threshold", lambda v: v >= 0, ">= 0"),
-    ("max_components", lambda v: v >= 1, ">= 1"),
-    ("extract_threshold", lambda v: 0 <= v < 1, "in [0, 1)"),
-]
 
 
 NO_U = np.zeros(3)  # the control argument of a lost step (unused: the last one is held)
@@ -85,20 +61,6 @@ class PhdState:
     gm: GaussianMixture
     last_u: np.ndarray
     anchor: np.ndarray
-
-
-def clutter_intensity(p) -> float:
-    """kappa = clutter_rate / V: Poisson clutter uniform over the workspace box (per m^3)."""
-    ws = np.asarray(p.workspace_cm, dtype=float).reshape(3, 2) / 100.0
-    return float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0]))
-
-
-GATE_CHECK = ("gate_prob", lambda v: 0 < v < 1, "in (0, 1)")
-TRACK_PRUNE_CHECK = ("track_prune", lambda v: 0 <= v < 1, "in [0, 1)")
-
-
-def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
-    return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
 
 
 class PhdKernel(NamedTuple):
@@ -131,8 +93,11 @@ def prediction_terms(w, m, last_u, anchor, u, have_u, k):
     u_eff = u.copy() if have_u else last_u
     anchor = m[0].copy() if w.shape[0] else anchor
     if k.birth_weight > 0 and w.sum() < k.extract:
-        birth = (np.full(1, k.birth_weight), anchor.reshape(1, -1).copy(),
-                 k.birth_cov.reshape(1, 6, 6).copy())
+        birth = (
+            np.full(1, k.birth_weight),
+            anchor.reshape(1, -1).copy(),
+            k.birth_cov.reshape(1, 6, 6).copy(),
+        )
     else:
         birth = (np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
     return (k.Q if have_u else k.Q_lost), mv(k.B, u_eff), birth, u_eff, anchor
@@ -147,7 +112,7 @@ def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k):
     w, m, P = gm_phd_predict(w, m, P, k.F, Qk, Bu, k.p_survival, birth[0], birth[1], birth[2])
     if have_u:
         w, m, P = gm_phd_update(w, m, P, Z, k.H, k.R, k.p_detect, k.kappa)
-    w, m, P = _merge(w, m, P, k.prune, k.merge, k.cap)
+    w, m, P = reduce_mixture(w, m, P, k.prune, k.merge, k.cap)
     return w, m, P, u_eff, anchor
 
 
@@ -173,16 +138,15 @@ def stream_outputs(n: int, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 @njit(cache=True)
 def _phd_stream(w, m, P, last_u, anchor, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
     for t in range(avail.shape[0]):
-        Z = obs[t, :n_obs[t]].copy()
+        Z = obs[t, : n_obs[t]].copy()
         w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k)
         write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("gm_phd")
 @dataclass(frozen=True)
-class GmPhd:
+class GmPhd(FilterBase):
     Params: ClassVar[type] = GmPhdParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS
 
     model: LinearModel
     p_survival: float
@@ -204,10 +168,10 @@ class GmPhd:
             p_survival=float(p.p_survival),
             p_detect=float(p.p_detect),
             kappa=clutter_intensity(p),
-            Q_missing=model.accel_cov(float(p.missing_accel_std)),
-            Q_lost=model.Q + model.accel_cov(float(p.missing_accel_std)),
+            Q_missing=missing_cov(model, p),
+            Q_lost=model.Q + missing_cov(model, p),
             birth_weight=float(p.birth_weight),
-            birth_cov=diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
+            birth_cov=birth_cov(p),
             prune_threshold=float(p.prune_threshold),
             merge_threshold=float(p.merge_threshold),
             max_components=int(p.max_components),
@@ -217,14 +181,29 @@ class GmPhd:
     @cached_property
     def kernel(self) -> PhdKernel:
         mdl = self.model
-        return PhdKernel(mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, self.birth_cov,
-                         self.p_survival, self.p_detect, self.kappa, self.birth_weight,
-                         self.prune_threshold, self.merge_threshold, self.extract_threshold,
-                         self.max_components)
+        return PhdKernel(
+            mdl.F,
+            mdl.B,
+            mdl.Q,
+            self.Q_lost,
+            mdl.H,
+            mdl.R,
+            self.birth_cov,
+            self.p_survival,
+            self.p_detect,
+            self.kappa,
+            self.birth_weight,
+            self.prune_threshold,
+            self.merge_threshold,
+            self.extract_threshold,
+            self.max_components,
+        )
 
     # --- the recursion -------------------------------------------------------------------
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> PhdState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> PhdState:
         gm = GaussianMixture(np.ones(1), m0[None, :].copy(), P0[None, :, :].copy())
         # Before the first F/T sample the best control guess is "held against gravity": u = 0.
         return PhdState(gm, np.zeros(3), m0.copy())
@@ -232,18 +211,38 @@ class GmPhd:
     def predict(self, s: PhdState, u: np.ndarray | None) -> PhdState:
         """Surviving components moved by the model with control u (birth as above)."""
         gm = s.gm
-        Q, Bu, birth, u_eff, anchor = prediction_terms(gm.weights, gm.means, s.last_u, s.anchor,
-                                                       NO_U if u is None else u, u is not None, self.kernel)
-        gm = GaussianMixture(*gm_phd_predict(gm.weights, gm.means, gm.covs, self.model.F, Q,
-                                             Bu, self.p_survival, *birth))
+        Q, Bu, birth, u_eff, anchor = prediction_terms(
+            gm.weights,
+            gm.means,
+            s.last_u,
+            s.anchor,
+            NO_U if u is None else u,
+            u is not None,
+            self.kernel,
+        )
+        gm = GaussianMixture(
+            *gm_phd_predict(
+                gm.weights, gm.means, gm.covs, self.model.F, Q, Bu, self.p_survival, *birth
+            )
+        )
         return PhdState(gm, u_eff, anchor)
 
     def update(self, s: PhdState, Z: np.ndarray, R: np.ndarray | None = None) -> PhdState:
         """GM-PHD measurement update with the observation set Z (M, 3) under observation
         covariance R (default: the model's), then reduction."""
         gm, mdl = s.gm, self.model
-        gm = GaussianMixture(*gm_phd_update(gm.weights, gm.means, gm.covs, Z, mdl.H,
-                                            mdl.R if R is None else R, self.p_detect, self.kappa))
+        gm = GaussianMixture(
+            *gm_phd_update(
+                gm.weights,
+                gm.means,
+                gm.covs,
+                Z,
+                mdl.H,
+                mdl.R if R is None else R,
+                self.p_detect,
+                self.kappa,
+            )
+        )
         return replace(s, gm=self.reduce(gm))
 
     def reduce(self, gm: GaussianMixture) -> GaussianMixture:
@@ -261,18 +260,54 @@ class GmPhd:
     def step(self, s: PhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdState, StepOutput]:
         """predict, update (if the F/T sample arrived) and reduce, in one compiled call."""
         gm = s.gm
-        w, m, P, u_eff, anchor = phd_step(gm.weights, gm.means, gm.covs, s.last_u, s.anchor,
-                                          NO_U if u is None else u, u is not None, Z, self.kernel)
+        w, m, P, u_eff, anchor = phd_step(
+            gm.weights,
+            gm.means,
+            gm.covs,
+            s.last_u,
+            s.anchor,
+            NO_U if u is None else u,
+            u is not None,
+            Z,
+            self.kernel,
+        )
         s = PhdState(GaussianMixture(w, m, P), u_eff, anchor)
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)
 
-    def run(self, u_all: np.ndarray, avail: np.ndarray, obs: np.ndarray, n_obs: np.ndarray,
-            m0: np.ndarray, P0: np.ndarray) -> dict:
+    def run(
+        self,
+        u: np.ndarray,
+        meas: Measurements,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> StreamOutput:
         """The whole stream in one compiled loop over phd_step (the kernel `step` calls, so
-        the two give the same numbers; tested): est, n_est, est_cov as in Trace."""
+        the two give the same numbers; tested)."""
+        n = meas.available.shape[0]
         s = self.init(m0, P0)
-        est, n_est, est_cov = stream_outputs(avail.shape[0], self.max_components)
-        _phd_stream(s.gm.weights, s.gm.means, s.gm.covs, s.last_u, s.anchor, u_all, avail, obs,
-                    n_obs, self.kernel, est, n_est, est_cov)
-        return {"est": est, "n_est": n_est, "est_cov": est_cov}
+        est, n_est, est_cov = stream_outputs(n, self.max_components)
+        _phd_stream(
+            s.gm.weights,
+            s.gm.means,
+            s.gm.covs,
+            s.last_u,
+            s.anchor,
+            u,
+            meas.available,
+            meas.obs,
+            np.asarray(meas.n_obs, dtype=np.int64),
+            self.kernel,
+            est,
+            n_est,
+            est_cov,
+        )
+        return StreamOutput(
+            est,
+            n_est,
+            est_cov,
+            np.full(n, np.nan),
+            np.zeros(n, dtype=bool),
+            np.full((n, 3), np.nan),
+        )

@@ -19,43 +19,35 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from filterpy import kalman as fk
-from scipy.stats import chi2
 
-from stbphd_cli.filters.base import NAN3, StepOutput
-from stbphd_cli.filters.gm_phd import GATE_CHECK
+from stbphd_cli.fields import param
+from stbphd_cli.filters import NAN3, FilterBase, StepOutput
+from stbphd_cli.filters.common import (
+    SingleParams,
+    gate_field,
+    gate_threshold,
+    missing_cov,
+    nearest_in_gate,
+)
+from stbphd_cli.filters.gaussian import kf_predict
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import kf_predict
 from stbphd_cli.registry import FILTERS
 
 
 @dataclass
-class KfParams:
+class KfParams(SingleParams):
     name: str = "kf"
     family: str = "Kalman filter (filterpy) with force control input; nearest-neighbour gating"
-    accel_std: float = 0.01
-    missing_accel_std: float = 0.05
-    init_pos_std_cm: float = 0.5
-    init_vel_std_cm_s: float = 0.5
-    gate_prob: float = 0.999  # chi-square gate for picking the observation
+    gate_prob: float = gate_field(0.999)
 
 
 @dataclass
 class UkfParams(KfParams):
     name: str = "ukf"
     family: str = "Unscented Kalman filter (filterpy sigma points) with force control input"
-    alpha: float = 1e-3
-    beta: float = 2.0
-    kappa: float = 0.0
-
-
-SINGLE_CHECKS: list = [
-    ("accel_std", lambda v: v >= 0, ">= 0"),
-    ("missing_accel_std", lambda v: v >= 0, ">= 0"),
-    ("init_pos_std_cm", lambda v: v > 0, "> 0"),
-    ("init_vel_std_cm_s", lambda v: v > 0, "> 0"),
-    GATE_CHECK,
-]
+    alpha: float = param(1e-3, gt=0, le=1)
+    beta: float = param(2.0, ge=0)
+    kappa: float = param(0.0)
 
 
 @dataclass(frozen=True)
@@ -67,19 +59,8 @@ class GaussState:
     last_u: np.ndarray
 
 
-def nearest_in_gate(Z: np.ndarray, z_pred: np.ndarray, S: np.ndarray, gate: float) -> np.ndarray | None:
-    """The observation of Z (M, 3) nearest to z_pred in Mahalanobis distance under S, if its
-    squared distance is within `gate`; else None."""
-    if Z.shape[0] == 0:
-        return None
-    y = Z - z_pred
-    d2 = np.einsum("md,md->m", y, np.linalg.solve(S, y.T).T)
-    i = int(np.argmin(d2))
-    return Z[i] if d2[i] <= gate else None
-
-
 @dataclass(frozen=True)
-class SingleGaussian:
+class SingleGaussian(FilterBase):
     """Shared predict (with control, held over lost steps) and step driver."""
 
     model: LinearModel
@@ -88,20 +69,23 @@ class SingleGaussian:
 
     @classmethod
     def build(cls, p, model: LinearModel):
-        return cls(model, model.accel_cov(float(p.missing_accel_std)),
-                   float(chi2.ppf(float(p.gate_prob), df=3)), **cls.extra(p, model))
+        return cls(model, missing_cov(model, p), gate_threshold(p.gate_prob), **cls.extra(p, model))
 
     @staticmethod
     def extra(p, model: LinearModel) -> dict:
         return {}
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> GaussState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> GaussState:
         return GaussState(m0.copy(), P0.copy(), np.zeros(3))
 
     def q_for(self, u: np.ndarray | None) -> np.ndarray:
         return self.model.Q if u is not None else self.model.Q + self.Q_missing
 
-    def step(self, s: GaussState, u: np.ndarray | None, Z: np.ndarray) -> tuple[GaussState, StepOutput]:
+    def step(
+        self, s: GaussState, u: np.ndarray | None, Z: np.ndarray
+    ) -> tuple[GaussState, StepOutput]:
         u_eff = s.last_u if u is None else u
         m, P = self.predict(s.m, s.P, u_eff, self.q_for(u))
         if u is not None:
@@ -123,12 +107,13 @@ class SingleGaussian:
 @dataclass(frozen=True)
 class Kf(SingleGaussian):
     Params: ClassVar[type] = KfParams
-    CHECKS: ClassVar[list] = SINGLE_CHECKS
 
     def predict(self, m, P, u, Q):
         """x' = F x + B u, P' = F P F^T + Q (filterpy.kalman.predict)."""
+        from filterpy.kalman import predict
+
         mdl = self.model
-        return fk.predict(m, P, F=mdl.F, Q=Q, u=u, B=mdl.B)
+        return predict(m, P, F=mdl.F, Q=Q, u=u, B=mdl.B)
 
     def update(self, m, P, Z):
         """Kalman update with the gated nearest observation (filterpy.kalman.update, Joseph)."""
@@ -136,7 +121,9 @@ class Kf(SingleGaussian):
         z = nearest_in_gate(Z, mdl.H @ m, mdl.H @ P @ mdl.H.T + mdl.R, self.gate)
         if z is None:
             return m, P
-        m, P = fk.update(m, P, z, mdl.R, mdl.H)
+        from filterpy.kalman import update
+
+        m, P = update(m, P, z, mdl.R, mdl.H)
         return m, 0.5 * (P + P.T)
 
 
@@ -144,30 +131,32 @@ class Kf(SingleGaussian):
 @dataclass(frozen=True)
 class Ukf(SingleGaussian):
     Params: ClassVar[type] = UkfParams
-    CHECKS: ClassVar[list] = SINGLE_CHECKS + [
-        ("alpha", lambda v: 0 < v <= 1, "in (0, 1]"),
-        ("beta", lambda v: v >= 0, ">= 0"),
-    ]
-    points: fk.MerweScaledSigmaPoints = None  # type: ignore[assignment]
+    points: object = None  # filterpy.kalman.MerweScaledSigmaPoints
 
     @staticmethod
     def extra(p, model: LinearModel) -> dict:
-        return {"points": fk.MerweScaledSigmaPoints(6, float(p.alpha), float(p.beta), float(p.kappa))}
+        from filterpy.kalman import MerweScaledSigmaPoints
+
+        return {"points": MerweScaledSigmaPoints(6, float(p.alpha), float(p.beta), float(p.kappa))}
 
     def predict(self, m, P, u, Q):
         """Sigma points through x' = F x + B u, then the unscented transform (+ Q)."""
+        from filterpy.kalman import unscented_transform
+
         mdl = self.model
         sig = self.points.sigma_points(m, P) @ mdl.F.T + mdl.B @ u
-        m, P = fk.unscented_transform(sig, self.points.Wm, self.points.Wc, Q)
+        m, P = unscented_transform(sig, self.points.Wm, self.points.Wc, Q)
         return m, 0.5 * (P + P.T)
 
     def update(self, m, P, Z):
         """Unscented update: sigma points through h(x) = H x, cross-covariance, gain;
         covariance P - K S K^T (the UKF's form; equal to Joseph for the optimal gain)."""
+        from filterpy.kalman import unscented_transform
+
         mdl, pts = self.model, self.points
         sig = pts.sigma_points(m, P)
         zs = sig @ mdl.H.T
-        z_pred, S = fk.unscented_transform(zs, pts.Wm, pts.Wc, mdl.R)
+        z_pred, S = unscented_transform(zs, pts.Wm, pts.Wc, mdl.R)
         z = nearest_in_gate(Z, z_pred, S, self.gate)
         if z is None:
             return m, P

@@ -22,32 +22,48 @@ component is updated under every noise component. The default is plain Gaussian 
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar, List
 
 import numpy as np
 from scipy.special import logsumexp
-from scipy.stats import chi2
 
-from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
-                                       clutter_intensity, diag_cov)
+from stbphd_cli.fields import param
+from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput
+from stbphd_cli.filters.common import (
+    LOG_TINY,
+    RfsParams,
+    birth_cov,
+    clutter_intensity,
+    gate_field,
+    gate_threshold,
+    mahalanobis2,
+    missing_cov,
+    needs_birth,
+    track_prune_field,
+)
+from stbphd_cli.filters.gaussian import (
+    GaussianMixture,
+    kf_predict,
+    kf_update_terms,
+    log_likelihoods,
+    prune_merge_cap,
+    updated_means,
+)
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import (GaussianMixture, kf_predict, kf_update_terms, log_likelihoods,
-                                 prune_merge_cap, updated_means)
 from stbphd_cli.registry import FILTERS
-
-LOG_TINY = -700.0  # log of a clutter intensity of 0 (exp underflows to 0, logs stay finite)
 
 
 @dataclass
-class LmbParams(GmPhdParams):
+class LmbParams(RfsParams):
     name: str = "lmb"
     family: str = "Labeled multi-Bernoulli (Reuter et al. 2014), GM tracks (MGSTM-LMB family)"
-    noise_scales: List[float] = field(default_factory=lambda: [1.0])
-    noise_weights: List[float] = field(default_factory=lambda: [1.0])
-    track_prune: float = 1e-4  # drop tracks with r below this
-    gate_prob: float = 0.9999
+    noise_scales: List[float] = param([1.0], gt=0, min_length=1, allowed="a list of scales > 0")
+    noise_weights: List[float] = param(
+        [1.0], gt=0, min_length=1, allowed="a list of weights > 0, one per scale"
+    )
+    track_prune: float = track_prune_field()
+    gate_prob: float = gate_field(0.9999)
 
 
 @dataclass(frozen=True)
@@ -79,14 +95,15 @@ def bernoulli_options(n_tracks: int, gated: list[list[int]]) -> list[tuple]:
 
 @FILTERS.register("lmb")
 @dataclass(frozen=True)
-class Lmb:
+class Lmb(FilterBase):
     Params: ClassVar[type] = LmbParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS + [
-        ("noise_scales", lambda v: len(v) >= 1 and all(x > 0 for x in v), "a list of scales > 0"),
-        ("noise_weights", lambda v: len(v) >= 1 and all(x > 0 for x in v), "a list of weights > 0, one per scale"),
-        TRACK_PRUNE_CHECK,
-        GATE_CHECK,
-    ]
+    CHECKS: ClassVar[tuple] = (
+        (
+            "noise_weights",
+            "one weight per entry of noise_scales",
+            lambda p: len(p.noise_weights) == len(p.noise_scales),
+        ),
+    )
 
     model: LinearModel
     Q_missing: np.ndarray
@@ -110,15 +127,27 @@ class Lmb:
             raise ValueError("filter.noise_scales and filter.noise_weights differ in length")
         kappa = clutter_intensity(p)
         pi = np.asarray(p.noise_weights, dtype=float)
-        return cls(model, model.accel_cov(float(p.missing_accel_std)), float(p.p_survival),
-                   float(p.p_detect), np.log(kappa) if kappa > 0 else LOG_TINY,
-                   float(p.birth_weight), diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
-                   np.asarray(p.noise_scales, dtype=float), np.log(pi / pi.sum()),
-                   float(p.prune_threshold), float(p.merge_threshold), int(p.max_components),
-                   float(p.track_prune), float(p.extract_threshold),
-                   float(chi2.ppf(float(p.gate_prob), df=3)))
+        return cls(
+            model,
+            missing_cov(model, p),
+            float(p.p_survival),
+            float(p.p_detect),
+            np.log(kappa) if kappa > 0 else LOG_TINY,
+            float(p.birth_weight),
+            birth_cov(p),
+            np.asarray(p.noise_scales, dtype=float),
+            np.log(pi / pi.sum()),
+            float(p.prune_threshold),
+            float(p.merge_threshold),
+            int(p.max_components),
+            float(p.track_prune),
+            float(p.extract_threshold),
+            gate_threshold(p.gate_prob),
+        )
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> LmbState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> LmbState:
         gm = GaussianMixture(np.ones(1), m0[None].copy(), P0[None].copy())
         return LmbState((Track(0, 1.0, gm),), 1, np.zeros(3), m0.copy())
 
@@ -129,9 +158,11 @@ class Lmb:
         tracks = []
         for t in s.tracks:
             m, P = kf_predict(t.gm.means, t.gm.covs, mdl.F, Q, mdl.B @ u_eff)
-            tracks.append(Track(t.label, self.p_survival * t.r, GaussianMixture(t.gm.weights, m, P)))
+            tracks.append(
+                Track(t.label, self.p_survival * t.r, GaussianMixture(t.gm.weights, m, P))
+            )
         label = s.next_label
-        if self.birth_r > 0 and sum(t.r for t in tracks) < self.extract_threshold:
+        if needs_birth(self.birth_r, sum(t.r for t in tracks), self.extract_threshold):
             gm = GaussianMixture(np.ones(1), s.anchor[None].copy(), self.birth_cov[None].copy())
             tracks.append(Track(label, self.birth_r, gm))
             label += 1
@@ -142,7 +173,7 @@ class Lmb:
         and the normalised updated mixture under each z."""
         mdl = self.model
         lls, comps = [], []
-        for sc, lpi in zip(self.scales, self.log_pi):
+        for sc, lpi in zip(self.scales, self.log_pi, strict=True):
             t = kf_update_terms(gm.means, gm.covs, mdl.H, sc * mdl.R)
             ll = log_likelihoods(Z, t) + np.log(gm.weights)[None] + lpi  # (M, J)
             lls.append(ll)
@@ -167,13 +198,13 @@ class Lmb:
             j = int(np.argmax(t.gm.weights))
             S = mdl.H @ t.gm.covs[j] @ mdl.H.T + mdl.R * self.scales.max()
             y = Z - mdl.H @ t.gm.means[j]
-            d2 = np.einsum("md,md->m", y, np.linalg.solve(S, y.T).T) if M else np.zeros(0)
+            d2 = mahalanobis2(y, S) if M else np.zeros(0)
             gated.append([int(i) for i in np.flatnonzero(d2 <= self.gate)])
         hyps = bernoulli_options(len(s.tracks), gated)
         logw = np.empty(len(hyps))
         for h, combo in enumerate(hyps):
             lw = 0.0
-            for t, c, (log_q, _) in zip(s.tracks, combo, upd):
+            for t, c, (log_q, _) in zip(s.tracks, combo, upd, strict=True):
                 if c == -2:
                     lw += np.log1p(-min(t.r, 1.0)) if t.r < 1.0 else -np.inf
                 elif c == -1:
@@ -195,10 +226,14 @@ class Lmb:
             for c, wc in w_opt.items():
                 g = t.gm if c == -1 else upd[i][1][c]
                 parts.append(GaussianMixture(g.weights * wc / r, g.means, g.covs))
-            gm = GaussianMixture(np.concatenate([p.weights for p in parts]),
-                                 np.concatenate([p.means for p in parts]),
-                                 np.concatenate([p.covs for p in parts]))
-            tracks.append(Track(t.label, min(r, 1.0), prune_merge_cap(gm, self.prune, self.merge, self.cap)))
+            gm = GaussianMixture(
+                np.concatenate([p.weights for p in parts]),
+                np.concatenate([p.means for p in parts]),
+                np.concatenate([p.covs for p in parts]),
+            )
+            tracks.append(
+                Track(t.label, min(r, 1.0), prune_merge_cap(gm, self.prune, self.merge, self.cap))
+            )
         return LmbState(tuple(tracks), s.next_label, s.last_u, s.anchor)
 
     def step(self, s: LmbState, u: np.ndarray | None, Z: np.ndarray) -> tuple[LmbState, StepOutput]:
@@ -209,7 +244,7 @@ class Lmb:
         if not conf:
             return s, StepOutput(np.zeros((0, 3)), NAN33, np.nan, False, NAN3)
         heads = [int(np.argmax(t.gm.weights)) for t in conf]
-        est = np.array([t.gm.means[j, :3] for t, j in zip(conf, heads)])
+        est = np.array([t.gm.means[j, :3] for t, j in zip(conf, heads, strict=True)])
         anchor = conf[0].gm.means[heads[0]]
         s = LmbState(s.tracks, s.next_label, s.last_u, anchor)
         return s, StepOutput(est, conf[0].gm.covs[heads[0], :3, :3], np.nan, False, NAN3)

@@ -32,8 +32,9 @@ class LinearModel:
         return accel_std**2 * (self.B @ self.B.T)
 
 
-def cog_model(tau: float, mass: float, force_std: float, accel_std: float,
-              R: np.ndarray) -> LinearModel:
+def cog_model(
+    tau: float, mass: float, force_std: float, accel_std: float, R: np.ndarray
+) -> LinearModel:
     I3, Z3 = np.eye(3), np.zeros((3, 3))
     F = np.block([[I3, tau * I3], [Z3, I3]])
     B = np.vstack([0.5 * tau**2 * I3, tau * I3])

@@ -16,22 +16,23 @@ from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
-from scipy.stats import chi2
 
-from stbphd_cli.filters.base import NAN3, StepOutput
-from stbphd_cli.filters.gm_phd import GATE_CHECK, GMPHD_CHECKS, GmPhd, GmPhdParams, PhdState
-from stbphd_cli.filters.kalman import nearest_in_gate
+from stbphd_cli.fields import param
+from stbphd_cli.filters import NAN3, FilterBase, StepOutput
+from stbphd_cli.filters.common import RfsParams, gate_field, gate_threshold, nearest_in_gate
+from stbphd_cli.filters.gm_phd import GmPhd, PhdState
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
+from stbphd_cli.units import from_cm2
 
 
 @dataclass
-class PhdHaParams(GmPhdParams):
+class PhdHaParams(RfsParams):
     name: str = "phd_ha"
     family: str = "Adaptive GM-PHD, Sage-Husa observation-noise estimation (PHD-HA family)"
-    forgetting: float = 0.97  # b
-    r_floor_cm2: float = 0.01
-    gate_prob: float = 0.999
+    forgetting: float = param(0.97, gt=0, lt=1, doc="b")
+    r_floor_cm2: float = param(0.01, gt=0, unit="cm^2")
+    gate_prob: float = gate_field(0.999)
 
 
 @dataclass(frozen=True)
@@ -49,13 +50,8 @@ def psd_floor(A: np.ndarray, floor: float) -> np.ndarray:
 
 @FILTERS.register("phd_ha")
 @dataclass(frozen=True)
-class PhdHa:
+class PhdHa(FilterBase):
     Params: ClassVar[type] = PhdHaParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS + [
-        ("forgetting", lambda v: 0 < v < 1, "in (0, 1)"),
-        ("r_floor_cm2", lambda v: v > 0, "> 0"),
-        GATE_CHECK,
-    ]
 
     phd: GmPhd
     b: float
@@ -64,10 +60,16 @@ class PhdHa:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "PhdHa":
-        return cls(GmPhd.build(p, model), float(p.forgetting), float(p.r_floor_cm2) * 1e-4,
-                   float(chi2.ppf(float(p.gate_prob), df=3)))
+        return cls(
+            GmPhd.build(p, model),
+            float(p.forgetting),
+            from_cm2(float(p.r_floor_cm2)),
+            gate_threshold(p.gate_prob),
+        )
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> PhdHaState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> PhdHaState:
         return PhdHaState(self.phd.init(m0, P0), self.phd.model.R.copy(), 0)
 
     def adapt(self, R: np.ndarray, k: int, gm, Z: np.ndarray) -> np.ndarray:
@@ -84,7 +86,9 @@ class PhdHa:
         eps = z - z_pred
         return psd_floor((1 - d) * R + d * (np.outer(eps, eps) - HPH), self.floor)
 
-    def step(self, s: PhdHaState, u: np.ndarray | None, Z: np.ndarray) -> tuple[PhdHaState, StepOutput]:
+    def step(
+        self, s: PhdHaState, u: np.ndarray | None, Z: np.ndarray
+    ) -> tuple[PhdHaState, StepOutput]:
         phd = self.phd
         st = phd.predict(s.phd, u)
         R, k = s.R, s.k

@@ -20,19 +20,25 @@ from typing import ClassVar
 
 import numpy as np
 
-from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import (GMPHD_CHECKS, GmPhdParams,
-                                       clutter_intensity, diag_cov)
+from stbphd_cli.fields import param
+from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput
+from stbphd_cli.filters.common import (
+    RfsParams,
+    birth_cov,
+    clutter_intensity,
+    missing_cov,
+    needs_birth,
+)
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
 
 
 @dataclass
-class SmcPhdParams(GmPhdParams):
+class SmcPhdParams(RfsParams):
     name: str = "smc_phd"
     family: str = "Particle (SMC) PHD filter (Vo, Singh & Doucet 2005), DOA-AVS family"
-    particles: int = 2000  # rho, per expected target
-    birth_particles: int = 200
+    particles: int = param(2000, ge=10, doc="rho, per expected target")
+    birth_particles: int = param(200, ge=1)
 
 
 @dataclass(frozen=True)
@@ -62,12 +68,8 @@ def systematic_resample(w: np.ndarray, n: int, u0: float) -> np.ndarray:
 
 @FILTERS.register("smc_phd")
 @dataclass(frozen=True)
-class SmcPhd:
+class SmcPhd(FilterBase):
     Params: ClassVar[type] = SmcPhdParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS + [
-        ("particles", lambda v: v >= 10, ">= 10"),
-        ("birth_particles", lambda v: v >= 1, ">= 1"),
-    ]
 
     model: LinearModel
     L_q: np.ndarray
@@ -85,20 +87,33 @@ class SmcPhd:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "SmcPhd":
-        Q_miss = model.accel_cov(float(p.missing_accel_std))
+        Q_miss = missing_cov(model, p)
         _, logdet = np.linalg.slogdet(2 * np.pi * model.R)
-        return cls(model, psd_sqrt(model.Q), psd_sqrt(model.Q + Q_miss),
-                   psd_sqrt(diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100)),
-                   np.linalg.inv(model.R), -0.5 * logdet, float(p.p_survival), float(p.p_detect),
-                   clutter_intensity(p),
-                   float(p.birth_weight), int(p.particles), int(p.birth_particles),
-                   float(p.extract_threshold))
+        return cls(
+            model,
+            psd_sqrt(model.Q),
+            psd_sqrt(model.Q + Q_miss),
+            psd_sqrt(birth_cov(p)),
+            np.linalg.inv(model.R),
+            -0.5 * logdet,
+            float(p.p_survival),
+            float(p.p_detect),
+            clutter_intensity(p),
+            float(p.birth_weight),
+            int(p.particles),
+            int(p.birth_particles),
+            float(p.extract_threshold),
+        )
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> SmcState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> SmcState:
         seed = int((rng or np.random.default_rng(0)).integers(2**63))
         r = np.random.default_rng([seed, 0])
         X = m0 + r.standard_normal((self.particles, 6)) @ psd_sqrt(P0).T
-        return SmcState(X, np.full(self.particles, 1.0 / self.particles), np.zeros(3), m0.copy(), seed, 0)
+        return SmcState(
+            X, np.full(self.particles, 1.0 / self.particles), np.zeros(3), m0.copy(), seed, 0
+        )
 
     def step(self, s: SmcState, u: np.ndarray | None, Z: np.ndarray) -> tuple[SmcState, StepOutput]:
         mdl = self.model
@@ -108,7 +123,7 @@ class SmcPhd:
         X = s.X @ mdl.F.T + mdl.B @ u_eff + rng.standard_normal(s.X.shape) @ L.T
         w = self.p_survival * s.w
         mass = w.sum()
-        if self.birth_weight > 0 and mass < self.extract_threshold:
+        if needs_birth(self.birth_weight, mass, self.extract_threshold):
             nb = self.birth_particles
             Xb = s.anchor + rng.standard_normal((nb, 6)) @ self.L_birth.T
             X, w = np.vstack([X, Xb]), np.concatenate([w, np.full(nb, self.birth_weight / nb)])
@@ -118,8 +133,9 @@ class SmcPhd:
                 y = Z[:, None, :] - (X @ mdl.H.T)[None]  # (M, N, 3)
                 g = np.exp(self.log_norm - 0.5 * np.einsum("mnd,de,mne->mn", y, self.R_inv, y))
                 den = self.kappa + self.p_detect * (g @ w)  # (M,)
-                factor += self.p_detect * np.divide(g, den[:, None], out=np.zeros_like(g),
-                                                    where=den[:, None] > 0).sum(axis=0)
+                factor += self.p_detect * np.divide(
+                    g, den[:, None], out=np.zeros_like(g), where=den[:, None] > 0
+                ).sum(axis=0)
             w = w * factor
             mass = w.sum()
             if mass > 0:
@@ -137,4 +153,6 @@ class SmcPhd:
             anchor = mean
         else:
             est, cov3 = np.zeros((0, 3)), NAN33
-        return SmcState(X, w, u_eff, anchor, s.seed, s.k + 1), StepOutput(est, cov3, np.nan, False, NAN3)
+        return SmcState(X, w, u_eff, anchor, s.seed, s.k + 1), StepOutput(
+            est, cov3, np.nan, False, NAN3
+        )

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from stbphd_cli.filters.kalman import SINGLE_CHECKS, KfParams, SingleGaussian
+from stbphd_cli.filters.kalman import KfParams, SingleGaussian
 from stbphd_cli.registry import FILTERS
 
 
@@ -25,6 +25,5 @@ class StartingPointParams(KfParams):
 @dataclass(frozen=True)
 class StartingPoint(SingleGaussian):
     Params: ClassVar[type] = StartingPointParams
-    CHECKS: ClassVar[list] = SINGLE_CHECKS
     # SingleGaussian's predict (the Section 3.1 equations) and its no-op update are the
     # whole method.

@@ -30,26 +30,42 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from numba import njit
 
-from stbphd_cli.filters.base import StepOutput
-from stbphd_cli.filters.gm_phd import (GMPHD_CHECKS, NO_U, GmPhd, GmPhdParams, PhdState, phd_step,
-                                       stream_outputs, write_estimate)
+from stbphd_cli.fields import param
+from stbphd_cli.filters import FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters.common import RfsParams
+from stbphd_cli.filters.gaussian import (
+    GaussianMixture,
+    gain_terms,
+    gaussian_kl,
+    joseph,
+    mv,
+    updated_means,
+)
+from stbphd_cli.filters.gm_phd import (
+    NO_U,
+    GmPhd,
+    PhdState,
+    phd_step,
+    stream_outputs,
+    write_estimate,
+)
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import GaussianMixture, _update_terms, gaussian_kl, joseph, mv, updated_means
 from stbphd_cli.registry import FILTERS
+from stbphd_cli.streams import Measurements
+from stbphd_cli.units import from_cm2
+
+REFERENCES = ("dead_reckoning", "one_step")
 
 
 @dataclass
-class StbPhdParams(GmPhdParams):
+class StbPhdParams(RfsParams):
     name: str = "stb_phd"
     family: str = "STB-PHD (Li et al. 2025): GM-PHD + physics reference + KL-triggered compensation"
-    gamma: float = 0.7  # error-compensation weight (Table 2)
-    kl_threshold: float = 6.0  # delta_th, nats
-    window: int = 10  # steps of (estimate, reference) pairs in Cov(G_pre, G_ref)
-    reference: str = "dead_reckoning"  # or one_step
-    cov_floor_cm2: float = 1e-3  # eps: keeps R_t positive definite
-
-
-REFERENCES = ("dead_reckoning", "one_step")
+    gamma: float = param(0.7, ge=0, le=1, doc="error-compensation weight (Table 2)")
+    kl_threshold: float = param(6.0, ge=0, unit="nats", doc="delta_th")
+    window: int = param(10, ge=2, doc="steps of (estimate, reference) pairs in Cov(G_pre, G_ref)")
+    reference: str = param("dead_reckoning", choices=REFERENCES)
+    cov_floor_cm2: float = param(1e-3, gt=0, unit="cm^2", doc="eps: keeps R_t positive definite")
 
 
 @dataclass(frozen=True)
@@ -65,8 +81,9 @@ class StbPhdState:
 
 
 @njit(cache=True)
-def compensation_covariance(R_prev: np.ndarray, resid: np.ndarray, gamma: float,
-                            floor: float) -> np.ndarray:
+def compensation_covariance(
+    R_prev: np.ndarray, resid: np.ndarray, gamma: float, floor: float
+) -> np.ndarray:
     """R_t = gamma R_{t-1} + (1 - gamma) (C + floor I), C = sum e e^T / max(n - 1, 1)."""
     n = resid.shape[0]
     C = np.zeros((3, 3))
@@ -77,8 +94,9 @@ def compensation_covariance(R_prev: np.ndarray, resid: np.ndarray, gamma: float,
 
 
 @njit(cache=True)
-def compensate(m: np.ndarray, P: np.ndarray, r_ref: np.ndarray, R_t: np.ndarray, H: np.ndarray,
-               gamma: float) -> tuple[np.ndarray, np.ndarray]:
+def compensate(
+    m: np.ndarray, P: np.ndarray, r_ref: np.ndarray, R_t: np.ndarray, H: np.ndarray, gamma: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The gamma-weighted pseudo-measurement correction of every component (step 7):
     means (J, 6), covariances (J, 6, 6) -> corrected (means, covariances).
 
@@ -86,7 +104,7 @@ def compensate(m: np.ndarray, P: np.ndarray, r_ref: np.ndarray, R_t: np.ndarray,
     a measurement covariance (1 - gamma) / gamma R_t, so the shared Kalman kernels apply;
     the covariance uses the Joseph form with the reference's covariance R_t itself."""
     R_gain = (1.0 - gamma) / gamma * R_t
-    z_pred, _, _, _, K = _update_terms(m, P, H, R_gain)
+    z_pred, _, _, _, K = gain_terms(m, P, H, R_gain)
     return updated_means(m, K, z_pred, r_ref.reshape(1, -1))[0], joseph(P, K, H, R_t)
 
 
@@ -120,33 +138,48 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
     # correcting with it would shrink the covariance without data (docs/method.md).
     fire = have_u and sk.gamma > 0 and kl > sk.kl_threshold
     if fire:
-        R_t = compensation_covariance(R_t, resid[:min(n, sk.window)], sk.gamma, sk.floor)
+        R_t = compensation_covariance(R_t, resid[: min(n, sk.window)], sk.gamma, sk.floor)
         m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
     return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
 
 
 @njit(cache=True)
-def _stb_stream(w, m, P, last_u, anchor, ref, R_t, resid, n, u_all, avail, obs, n_obs, k, sk,
-                est, n_est, est_cov, kl, fired, refs):
+def _stb_stream(
+    w,
+    m,
+    P,
+    last_u,
+    anchor,
+    ref,
+    R_t,
+    resid,
+    n,
+    u_all,
+    avail,
+    obs,
+    n_obs,
+    k,
+    sk,
+    est,
+    n_est,
+    est_cov,
+    kl,
+    fired,
+    refs,
+):
     for t in range(avail.shape[0]):
-        Z = obs[t, :n_obs[t]].copy()
+        Z = obs[t, : n_obs[t]].copy()
         w, m, P, last_u, anchor, ref, R_t, resid, n, d, fire = stb_step(
-            w, m, P, last_u, anchor, ref, R_t, resid, n, u_all[t], avail[t], Z, k, sk)
+            w, m, P, last_u, anchor, ref, R_t, resid, n, u_all[t], avail[t], Z, k, sk
+        )
         kl[t], fired[t], refs[t] = d, fire, ref[:3]
         write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("stb_phd")
 @dataclass(frozen=True)
-class StbPhd:
+class StbPhd(FilterBase):
     Params: ClassVar[type] = StbPhdParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS + [
-        ("gamma", lambda v: 0 <= v <= 1, "in [0, 1]"),
-        ("kl_threshold", lambda v: v >= 0, ">= 0"),
-        ("window", lambda v: v >= 2, ">= 2"),
-        ("reference", lambda v: v in REFERENCES, f"one of {', '.join(REFERENCES)}"),
-        ("cov_floor_cm2", lambda v: v > 0, "> 0"),
-    ]
 
     phd: GmPhd
     gamma: float
@@ -157,37 +190,86 @@ class StbPhd:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "StbPhd":
-        return cls(GmPhd.build(p, model), float(p.gamma), float(p.kl_threshold),
-                   int(p.window), p.reference == "one_step", float(p.cov_floor_cm2) * 1e-4)
+        return cls(
+            GmPhd.build(p, model),
+            float(p.gamma),
+            float(p.kl_threshold),
+            int(p.window),
+            p.reference == "one_step",
+            from_cm2(float(p.cov_floor_cm2)),
+        )
 
     @property
     def kernel(self) -> StbKernel:
         return StbKernel(self.gamma, self.kl_threshold, self.window, self.one_step, self.floor)
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> StbPhdState:
-        return StbPhdState(self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(),
-                           np.zeros((self.window, 3)), 0)
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> StbPhdState:
+        return StbPhdState(
+            self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(), np.zeros((self.window, 3)), 0
+        )
 
-    def step(self, s: StbPhdState, u: np.ndarray | None, Z: np.ndarray) -> tuple[StbPhdState, StepOutput]:
+    def step(
+        self, s: StbPhdState, u: np.ndarray | None, Z: np.ndarray
+    ) -> tuple[StbPhdState, StepOutput]:
         p, gm = s.phd, s.phd.gm
         w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire = stb_step(
-            gm.weights, gm.means, gm.covs, p.last_u, p.anchor, s.ref, s.R_t, s.resid, s.n,
-            NO_U if u is None else u, u is not None, Z, self.phd.kernel, self.kernel)
+            gm.weights,
+            gm.means,
+            gm.covs,
+            p.last_u,
+            p.anchor,
+            s.ref,
+            s.R_t,
+            s.resid,
+            s.n,
+            NO_U if u is None else u,
+            u is not None,
+            Z,
+            self.phd.kernel,
+            self.kernel,
+        )
         gm = GaussianMixture(w, m, P)
         est, cov = self.phd.estimate(gm)
         state = StbPhdState(PhdState(gm, last_u, anchor), ref, R_t, resid, n)
         return state, StepOutput(est, cov, kl, fire, ref[:3])
 
-    def run(self, u_all: np.ndarray, avail: np.ndarray, obs: np.ndarray, n_obs: np.ndarray,
-            m0: np.ndarray, P0: np.ndarray) -> dict:
+    def run(
+        self,
+        u: np.ndarray,
+        meas: Measurements,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> StreamOutput:
         """The whole stream in one compiled loop over stb_step (the kernel `step` calls)."""
-        n = avail.shape[0]
+        n = meas.available.shape[0]
         s = self.init(m0, P0)
         p = s.phd
         est, n_est, est_cov = stream_outputs(n, self.phd.max_components)
         kl, fired, refs = np.full(n, np.nan), np.zeros(n, dtype=np.bool_), np.full((n, 3), np.nan)
-        _stb_stream(p.gm.weights, p.gm.means, p.gm.covs, p.last_u, p.anchor, s.ref, s.R_t,
-                    s.resid, np.int64(s.n), u_all, avail, obs, n_obs, self.phd.kernel, self.kernel,
-                    est, n_est, est_cov, kl, fired, refs)
-        return {"est": est, "n_est": n_est, "est_cov": est_cov, "kl": kl, "compensated": fired,
-                "ref": refs}
+        _stb_stream(
+            p.gm.weights,
+            p.gm.means,
+            p.gm.covs,
+            p.last_u,
+            p.anchor,
+            s.ref,
+            s.R_t,
+            s.resid,
+            np.int64(s.n),
+            u,
+            meas.available,
+            meas.obs,
+            np.asarray(meas.n_obs, dtype=np.int64),
+            self.phd.kernel,
+            self.kernel,
+            est,
+            n_est,
+            est_cov,
+            kl,
+            fired,
+            refs,
+        )
+        return StreamOutput(est, n_est, est_cov, kl, fired, refs)

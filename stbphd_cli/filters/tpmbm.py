@@ -28,26 +28,42 @@ from typing import ClassVar
 
 import numpy as np
 from scipy.special import logsumexp
-from scipy.stats import chi2
 
-from stbphd_cli.filters.base import NAN3, NAN33, StepOutput
-from stbphd_cli.filters.gm_phd import (GATE_CHECK, GMPHD_CHECKS, TRACK_PRUNE_CHECK, GmPhdParams,
-                                       clutter_intensity, diag_cov)
-from stbphd_cli.filters.lmb import LOG_TINY
+from stbphd_cli.fields import param
+from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput
+from stbphd_cli.filters.common import (
+    LOG_TINY,
+    RfsParams,
+    birth_cov,
+    clutter_intensity,
+    gate_field,
+    gate_threshold,
+    mahalanobis2,
+    missing_cov,
+    needs_birth,
+    track_prune_field,
+)
+from stbphd_cli.filters.gaussian import (
+    GaussianMixture,
+    kf_predict,
+    kf_update,
+    kf_update_terms,
+    last_state_selector,
+    log_likelihoods,
+    trajectory_predict,
+)
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.gaussian import (GaussianMixture, kf_predict, kf_update, kf_update_terms,
-                                 last_state_selector, log_likelihoods, trajectory_predict)
 from stbphd_cli.registry import FILTERS
 
 
 @dataclass
-class TpmbmParams(GmPhdParams):
+class TpmbmParams(RfsParams):
     name: str = "tpmbm"
     family: str = "Trajectory PMBM (Garcia-Fernandez et al. 2020), L-scan window"
-    window: int = 5  # trajectory states kept per Bernoulli (L-scan)
-    max_hypotheses: int = 10
-    track_prune: float = 1e-4
-    gate_prob: float = 0.9999
+    window: int = param(5, ge=1, doc="trajectory states kept per Bernoulli (L-scan)")
+    max_hypotheses: int = param(10, ge=1)
+    track_prune: float = track_prune_field()
+    gate_prob: float = gate_field(0.9999)
 
 
 @dataclass(frozen=True)
@@ -75,14 +91,8 @@ class TpmbmState:
 
 @FILTERS.register("tpmbm")
 @dataclass(frozen=True)
-class Tpmbm:
+class Tpmbm(FilterBase):
     Params: ClassVar[type] = TpmbmParams
-    CHECKS: ClassVar[list] = GMPHD_CHECKS + [
-        ("window", lambda v: v >= 1, ">= 1"),
-        ("max_hypotheses", lambda v: v >= 1, ">= 1"),
-        TRACK_PRUNE_CHECK,
-        GATE_CHECK,
-    ]
 
     model: LinearModel
     Q_missing: np.ndarray
@@ -100,16 +110,29 @@ class Tpmbm:
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "Tpmbm":
-        return cls(model, model.accel_cov(float(p.missing_accel_std)), float(p.p_survival),
-                   float(p.p_detect), clutter_intensity(p),
-                   float(p.birth_weight), diag_cov(p.birth_pos_std_cm / 100, p.birth_vel_std_cm_s / 100),
-                   int(p.window), int(p.max_hypotheses), float(p.track_prune),
-                   float(p.prune_threshold), float(p.extract_threshold),
-                   float(chi2.ppf(float(p.gate_prob), df=3)))
+        return cls(
+            model,
+            missing_cov(model, p),
+            float(p.p_survival),
+            float(p.p_detect),
+            clutter_intensity(p),
+            float(p.birth_weight),
+            birth_cov(p),
+            int(p.window),
+            int(p.max_hypotheses),
+            float(p.track_prune),
+            float(p.prune_threshold),
+            float(p.extract_threshold),
+            gate_threshold(p.gate_prob),
+        )
 
-    def init(self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None) -> TpmbmState:
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> TpmbmState:
         empty = GaussianMixture(np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6, 6)))
-        return TpmbmState(empty, (Hyp(0.0, (Bern(1.0, m0.copy(), P0.copy()),)),), np.zeros(3), m0.copy())
+        return TpmbmState(
+            empty, (Hyp(0.0, (Bern(1.0, m0.copy(), P0.copy()),)),), np.zeros(3), m0.copy()
+        )
 
     # --- prediction ----------------------------------------------------------------------
 
@@ -119,23 +142,36 @@ class Tpmbm:
         u_eff = s.last_u if u is None else u
         Bu = mdl.B @ u_eff
         hyps = tuple(
-            Hyp(h.log_w, tuple(Bern(self.p_survival * b.r, *trajectory_predict(b.m, b.P, mdl.F, Q, Bu, self.window))
-                               for b in h.berns))
-            for h in s.hyps)
+            Hyp(
+                h.log_w,
+                tuple(
+                    Bern(
+                        self.p_survival * b.r,
+                        *trajectory_predict(b.m, b.P, mdl.F, Q, Bu, self.window),
+                    )
+                    for b in h.berns
+                ),
+            )
+            for h in s.hyps
+        )
         ppp = s.ppp
         if ppp.size:
             m, P = kf_predict(ppp.means, ppp.covs, mdl.F, Q, Bu)
             ppp = GaussianMixture(self.p_survival * ppp.weights, m, P)
-        confirmed = sum(b.r for b in hyps[0].berns) >= self.extract_threshold if hyps else False
-        if self.birth_weight > 0 and not confirmed:
-            ppp = GaussianMixture(np.concatenate([ppp.weights, [self.birth_weight]]),
-                                  np.concatenate([ppp.means, s.anchor[None]]),
-                                  np.concatenate([ppp.covs, self.birth_cov[None]]))
+        total = sum(b.r for b in hyps[0].berns) if hyps else 0.0
+        if needs_birth(self.birth_weight, total, self.extract_threshold):
+            ppp = GaussianMixture(
+                np.concatenate([ppp.weights, [self.birth_weight]]),
+                np.concatenate([ppp.means, s.anchor[None]]),
+                np.concatenate([ppp.covs, self.birth_cov[None]]),
+            )
         return TpmbmState(ppp, hyps, u_eff, s.anchor)
 
     # --- update --------------------------------------------------------------------------
 
-    def new_bernoullis(self, ppp: GaussianMixture, Z: np.ndarray) -> list[tuple[float, Bern | None]]:
+    def new_bernoullis(
+        self, ppp: GaussianMixture, Z: np.ndarray
+    ) -> list[tuple[float, Bern | None]]:
         """Per observation z: log(kappa + e(z)) and the new Bernoulli it would start."""
         mdl = self.model
         out = []
@@ -165,12 +201,18 @@ class Tpmbm:
             for b in h.berns:
                 H = last_state_selector(mdl.H, b.m.size // 6)
                 f_miss = 1 - b.r + b.r * (1 - pd)
-                o = [(-1, np.log(f_miss) if f_miss > 0 else -np.inf, Bern(b.r * (1 - pd) / f_miss if f_miss > 0 else 0.0, b.m, b.P))]
+                o = [
+                    (
+                        -1,
+                        np.log(f_miss) if f_miss > 0 else -np.inf,
+                        Bern(b.r * (1 - pd) / f_miss if f_miss > 0 else 0.0, b.m, b.P),
+                    )
+                ]
                 if M:
                     t = kf_update_terms(b.m[None], b.P[None], H, mdl.R)
                     lq = log_likelihoods(Z, t)[:, 0]
                     y = Z - t.z_pred[0]
-                    d2 = np.einsum("md,de,me->m", y, t.S_inv[0], y)
+                    d2 = mahalanobis2(y, t.S[0])
                     for i in np.flatnonzero(d2 <= self.gate):
                         m1, P1 = kf_update(b.m[None], b.P[None], Z[i], H, mdl.R)
                         o.append((int(i), np.log(b.r * pd) + lq[i], Bern(1.0, m1[0], P1[0])))
@@ -188,7 +230,9 @@ class Tpmbm:
                             berns.append(news[i][1])
                 if np.isfinite(lw):
                     out.append(Hyp(lw, tuple(b for b in berns if b.r >= self.track_prune)))
-        if not out:  # every hypothesis impossible (e.g. an observation with no origin): keep the prior
+        if (
+            not out
+        ):  # every hypothesis impossible (e.g. an observation with no origin): keep the prior
             out = list(s.hyps)
         out.sort(key=lambda h: -h.log_w)
         out = out[: self.max_hypotheses]
@@ -200,11 +244,15 @@ class Tpmbm:
             ppp = GaussianMixture((1 - pd) * ppp.weights[keep], ppp.means[keep], ppp.covs[keep])
         return TpmbmState(ppp, hyps, s.last_u, s.anchor)
 
-    def step(self, s: TpmbmState, u: np.ndarray | None, Z: np.ndarray) -> tuple[TpmbmState, StepOutput]:
+    def step(
+        self, s: TpmbmState, u: np.ndarray | None, Z: np.ndarray
+    ) -> tuple[TpmbmState, StepOutput]:
         s = self.predict(s, u)
         if u is not None:
             s = self.update(s, Z)
-        best = sorted((b for b in s.hyps[0].berns if b.r > self.extract_threshold), key=lambda b: -b.r)
+        best = sorted(
+            (b for b in s.hyps[0].berns if b.r > self.extract_threshold), key=lambda b: -b.r
+        )
         if not best:
             return s, StepOutput(np.zeros((0, 3)), NAN33, np.nan, False, NAN3)
         est = np.array([b.m[-6:-3] for b in best])

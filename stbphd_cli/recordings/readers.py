@@ -2,17 +2,12 @@
 
 Formats: CSV, Parquet (columns below) and ROS 2 bags (the `rosbags` package, optional extra
 `[ros]`): geometry_msgs/WrenchStamped and geometry_msgs/PointStamped topics named in the
-config. The schema (SI units, world axes unless a sensor rotation is configured):
-
-| column | unit | required | meaning |
-|---|---|---|---|
-| time | s | yes | sample time; steps are `tau` apart, a missing step is data loss |
-| fx, fy, fz | N | yes | F/T force: the force the gripper applies to the cut (`force_sign: -1` if the columns are the raw reading, the cut's force on the sensor) |
-| tx, ty, tz | N m | yes | F/T torque about the sensor origin, same sign convention |
-| grip_x, grip_y, grip_z | m | if no cog_* | sensor (gripper) position, for the wrench-derived CoG |
-| cog_x, cog_y, cog_z | m | no | CoG observation (e.g. depth camera); empty/NaN = none at that step |
-| true_x, true_y, true_z | m | no | ground-truth CoG (e.g. motion capture) |
-| prior_t, prior_x ... prior_vz | s, m, m/s | no | initial state estimate and its time, on the first row only; steps are then prior_t + k tau |
+config. The column schema (SI units, world axes unless a sensor rotation is configured)
+is documented in docs/recordings.md: time (s); fx, fy, fz (N, the force the gripper applies
+to the cut; `force_sign: -1` for a raw reading); tx, ty, tz (N m, about the sensor origin);
+grip_x/y/z (m, the sensor position, for the wrench-derived CoG, needed without cog_*);
+cog_x/y/z (m, a CoG observation, empty = none at that step); true_x/y/z (m, ground
+truth); prior_t, prior_x ... prior_vz (s, m, m/s, the initial state on the first row).
 
 Row k at time t_k carries the F/T sample received at t_k (the force over the interval that
 ends there) and the observations at t_k. Validation failures raise RecordingError with
@@ -23,20 +18,54 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import List, Optional
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig
-from scipy.spatial.transform import Rotation
 
-from stbphd_cli.meat import GRAVITY, mass_and_volume
-from stbphd_cli.scenario import Measurements
+from stbphd_cli.fields import param
+from stbphd_cli.streams import Measurements
+from stbphd_cli.units import GRAVITY, from_cm
 
 XYZ = ("x", "y", "z")
 FORCE, TORQUE = ["fx", "fy", "fz"], ["tx", "ty", "tz"]
 GRIP, COG, TRUE = [f"grip_{a}" for a in XYZ], [f"cog_{a}" for a in XYZ], [f"true_{a}" for a in XYZ]
 PRIOR = ["prior_t"] + [f"prior_{a}" for a in XYZ] + [f"prior_v{a}" for a in XYZ]
 BAG_SUFFIXES = (".mcap", ".db3")
+
+
+@dataclass
+class RecordingParams:
+    """A recorded log (the column schema above; docs/recordings.md)."""
+
+    path: Optional[str] = None
+    format: str = param("auto", choices=("auto", "csv", "parquet", "rosbag"))
+    wrench_topic: str = "/ft_sensor/wrench"  # geometry_msgs/WrenchStamped (bags)
+    cog_topic: Optional[str] = None  # geometry_msgs/PointStamped; null = CoG from the wrench
+    truth_topic: Optional[str] = None  # geometry_msgs/PointStamped ground truth
+    force_sign: float = param(
+        1.0,
+        choices=(1.0, -1.0),
+        allowed="1 or -1",
+        doc="+1: columns are the force on the cut; -1: raw sensor reading",
+    )
+    sensor_rotation_rpy_deg: List[float] = param(
+        [0.0, 0.0, 0.0], length=3, allowed="3 angles", unit="deg"
+    )
+    sensor_offset_cm: List[float] = param(
+        [0.0, 0.0, 0.0], length=3, allowed="3 coordinates", unit="cm", doc="from grip_*"
+    )
+    cog_along_force_cm: float = param(0.0, unit="cm", doc="unobservable CoG offset along the force")
+    tare_s: float = param(
+        0.0, ge=0, unit="s", doc="> 0: the first tare_s seconds are the unloaded gripper"
+    )
+    resample: bool = False  # interpolate irregular samples onto the tau grid instead of refusing
+    # Initial state [x, y, z, vx, vy, vz] (m, m/s) at prior_t (s), if the file has no prior_*
+    # columns (e.g. a bag); null = start from the first row's CoG and the lift speed.
+    prior_state: Optional[List[float]] = param(
+        None, nullable=True, length=6, allowed="6 values (or null)"
+    )
+    prior_t: Optional[float] = param(None, nullable=True, unit="s")
 
 
 class RecordingError(ValueError):
@@ -64,11 +93,13 @@ def detect_format(path: Path, fmt: str) -> str:
         return "parquet"
     if path.is_dir() or path.suffix.lower() in BAG_SUFFIXES:
         return "rosbag"
-    raise RecordingError(f"{path}: unknown recording format {path.suffix!r}; use .csv, .parquet, "
-                         f"a ROS 2 bag (.mcap, .db3 or its folder) or set recording.format")
+    raise RecordingError(
+        f"{path}: unknown recording format {path.suffix!r}; use .csv, .parquet, "
+        f"a ROS 2 bag (.mcap, .db3 or its folder) or set recording.format"
+    )
 
 
-def read_table(path: Path, rc: DictConfig) -> pd.DataFrame:
+def read_table(path: Path, rc: RecordingParams) -> pd.DataFrame:
     """The raw table of a recording, before validation."""
     if not path.exists():
         raise RecordingError(f"{path}: no such file")
@@ -91,14 +122,16 @@ def read_table(path: Path, rc: DictConfig) -> pd.DataFrame:
     return df
 
 
-def read_bag(path: Path, rc: DictConfig) -> pd.DataFrame:
+def read_bag(path: Path, rc: RecordingParams) -> pd.DataFrame:
     """WrenchStamped (wrench topic) and PointStamped (CoG / truth topics) messages joined on
     their header stamps."""
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
-        raise RecordingError(f"{path}: reading ROS 2 bags needs the optional extra: pip install 'stbphd[ros]'") from None
+        raise RecordingError(
+            f"{path}: reading ROS 2 bags needs the optional extra: pip install 'stbphd[ros]'"
+        ) from None
     bag = path if path.is_dir() else path.parent  # a bag is a folder; a file inside names it too
     topics = {"wrench": rc.wrench_topic, "cog": rc.cog_topic, "truth": rc.truth_topic}
     rows: dict[str, dict[float, list[float]]] = {k: {} for k in topics}
@@ -106,7 +139,10 @@ def read_bag(path: Path, rc: DictConfig) -> pd.DataFrame:
         names = {c.topic for c in reader.connections}
         for key, topic in topics.items():
             if topic and topic not in names:
-                raise RecordingError(f"{path}: topic {topic!r} ({key}) is not in the bag; it has: {', '.join(sorted(names))}")
+                have = ", ".join(sorted(names))
+                raise RecordingError(
+                    f"{path}: topic {topic!r} ({key}) is not in the bag; it has: {have}"
+                )
         wanted = {t: k for k, t in topics.items() if t}
         conns = [c for c in reader.connections if c.topic in wanted]
         for conn, _, raw in reader.messages(connections=conns):
@@ -118,10 +154,14 @@ def read_bag(path: Path, rc: DictConfig) -> pd.DataFrame:
             else:
                 p = msg.point
                 rows[wanted[conn.topic]][stamp] = [p.x, p.y, p.z]
-    df = pd.DataFrame([[t, *v] for t, v in sorted(rows["wrench"].items())], columns=["time", *FORCE, *TORQUE])
+    df = pd.DataFrame(
+        [[t, *v] for t, v in sorted(rows["wrench"].items())], columns=["time", *FORCE, *TORQUE]
+    )
     for key, cols in (("cog", COG), ("truth", TRUE)):
         if rows[key]:
-            side = pd.DataFrame([[t, *v] for t, v in sorted(rows[key].items())], columns=["time", *cols])
+            side = pd.DataFrame(
+                [[t, *v] for t, v in sorted(rows[key].items())], columns=["time", *cols]
+            )
             df = df.merge(side, on="time", how="left")
     return df
 
@@ -129,15 +169,28 @@ def read_bag(path: Path, rc: DictConfig) -> pd.DataFrame:
 def check_columns(path: Path, df: pd.DataFrame) -> None:
     missing = [c for c in ["time", *FORCE, *TORQUE] if c not in df.columns]
     if missing:
-        raise RecordingError(f"{path}: missing column(s) {', '.join(missing)} (found: {', '.join(map(str, df.columns))})")
+        found = ", ".join(map(str, df.columns))
+        raise RecordingError(f"{path}: missing column(s) {', '.join(missing)} (found: {found})")
     for group in (GRIP, COG, TRUE, PRIOR):
         have = [c for c in group if c in df.columns]
         if have and len(have) != len(group):
-            raise RecordingError(f"{path}: incomplete column group {', '.join(have)}: give all of {', '.join(group)}")
+            raise RecordingError(
+                f"{path}: incomplete column group {', '.join(have)}: give all of {', '.join(group)}"
+            )
     if not set(COG) <= set(df.columns) and not set(GRIP) <= set(df.columns):
-        raise RecordingError(f"{path}: no CoG observation: give cog_x/y/z, or grip_x/y/z for the CoG from the wrench")
+        raise RecordingError(
+            f"{path}: no CoG observation: give cog_x/y/z, or grip_x/y/z for the CoG from the wrench"
+        )
     for c in df.columns:
-        if c in ["time", *FORCE, *TORQUE, *GRIP, *COG, *TRUE, *PRIOR] and not pd.api.types.is_numeric_dtype(df[c]):
+        if c in [
+            "time",
+            *FORCE,
+            *TORQUE,
+            *GRIP,
+            *COG,
+            *TRUE,
+            *PRIOR,
+        ] and not pd.api.types.is_numeric_dtype(df[c]):
             raise RecordingError(f"{path}: column {c!r} is not numeric")
 
 
@@ -147,7 +200,9 @@ def check_values(path: Path, df: pd.DataFrame) -> None:
         bad = ~np.isfinite(df[c].to_numpy(dtype=float))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise RecordingError(f"{path}: non-finite value {df[c].iloc[i]} in column {c!r} at row {i + 1}")
+            raise RecordingError(
+                f"{path}: non-finite value {df[c].iloc[i]} in column {c!r} at row {i + 1}"
+            )
     for c in [*COG, *TRUE]:
         if c in df and np.isinf(df[c].to_numpy(dtype=float)).any():
             i = int(np.flatnonzero(np.isinf(df[c].to_numpy(dtype=float)))[0])
@@ -158,16 +213,22 @@ def check_time(path: Path, t: np.ndarray, tau: float, resample: bool) -> None:
     dt = np.diff(t)
     if (dt < 0).any():
         i = int(np.flatnonzero(dt < 0)[0])
-        raise RecordingError(f"{path}: time goes backwards at row {i + 2} ({t[i + 1]:.6g} s after {t[i]:.6g} s)")
+        raise RecordingError(
+            f"{path}: time goes backwards at row {i + 2} ({t[i + 1]:.6g} s after {t[i]:.6g} s)"
+        )
     if (dt == 0).any():
         i = int(np.flatnonzero(dt == 0)[0])
-        raise RecordingError(f"{path}: duplicate timestamp {t[i]:.6g} s at rows {i + 1} and {i + 2}")
+        raise RecordingError(
+            f"{path}: duplicate timestamp {t[i]:.6g} s at rows {i + 1} and {i + 2}"
+        )
     steps = dt / tau
     off = np.abs(steps - np.round(steps)) > 0.1
     if off.any() and not resample:
         i = int(np.flatnonzero(off)[0])
-        raise RecordingError(f"{path}: irregular sampling at row {i + 2} (dt = {dt[i]:.6g} s, tau = {tau} s); "
-                             "set recording.resample=true to interpolate onto the tau grid")
+        raise RecordingError(
+            f"{path}: irregular sampling at row {i + 2} (dt = {dt[i]:.6g} s, tau = {tau} s); "
+            "set recording.resample=true to interpolate onto the tau grid"
+        )
 
 
 def check_static_force(path: Path, F: np.ndarray, mass: float) -> None:
@@ -176,14 +237,20 @@ def check_static_force(path: Path, F: np.ndarray, mass: float) -> None:
     ratio = float(np.median(np.linalg.norm(F[:10], axis=1))) / mg
     if 0.5 <= ratio <= 2.0:
         return
-    hint = " (looks like mN: divide by 1000)" if 300 < ratio < 3000 else (
-        " (looks like kN: multiply by 1000)" if 3e-4 < ratio < 3e-3 else "")
-    raise RecordingError(f"{path}: static force check failed: median |F| of the first samples is "
-                         f"{ratio * mg:.4g} N but M g = {mg:.4g} N for mass {mass} kg{hint}")
+    hint = (
+        " (looks like mN: divide by 1000)"
+        if 300 < ratio < 3000
+        else (" (looks like kN: multiply by 1000)" if 3e-4 < ratio < 3e-3 else "")
+    )
+    raise RecordingError(
+        f"{path}: static force check failed: median |F| of the first samples is "
+        f"{ratio * mg:.4g} N but M g = {mg:.4g} N for mass {mass} kg{hint}"
+    )
 
 
-def to_grid(t: np.ndarray, values: np.ndarray, tau: float, resample: bool,
-            t0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def to_grid(
+    t: np.ndarray, values: np.ndarray, tau: float, resample: bool, t0: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Place rows on the grid t0 + k tau, k >= 1: (grid times (N,), values (N, C) NaN where
     lost, available (N,)). With `resample`, grid points between two rows less than 1.5 tau
     apart are linearly interpolated; wider gaps stay lost (no fabricated samples)."""
@@ -214,11 +281,14 @@ def wrench_cog(F: np.ndarray, tq: np.ndarray, grip: np.ndarray, along_m: float) 
     return grip + d_perp + along_m * F / np.sqrt(F2)
 
 
-def load(rc: DictConfig, cfg: DictConfig) -> Recording:
-    """Read, validate and grid a recording: the measurement stream and what truth it has."""
+def load(rc: RecordingParams, tau: float, mass: float, initial_speed_cm_s: float) -> Recording:
+    """Read, validate and grid a recording: the measurement stream and what truth it has.
+    tau (s): the sampling period; mass (kg): the cut's, for the static force check;
+    initial_speed_cm_s: the lift speed the prior starts from when the file has none."""
+    from scipy.spatial.transform import Rotation
+
     path = Path(str(rc.path)).expanduser()
-    tau = float(cfg.tau)
-    mass, _ = mass_and_volume(cfg.meat)
+    tau = float(tau)
     df = read_table(path, rc)
     check_columns(path, df)
     check_values(path, df)
@@ -231,22 +301,33 @@ def load(rc: DictConfig, cfg: DictConfig) -> Recording:
     if float(rc.tare_s) > 0:
         unloaded = t < t[0] + float(rc.tare_s)
         if unloaded.all() or not unloaded.any():
-            raise RecordingError(f"{path}: recording.tare_s={rc.tare_s} leaves no tare or no data rows")
+            raise RecordingError(
+                f"{path}: recording.tare_s={rc.tare_s} leaves no tare or no data rows"
+            )
         F, tq = F - F[unloaded].mean(axis=0), tq - tq[unloaded].mean(axis=0)
-        df, F, tq, t = df[~unloaded].reset_index(drop=True), F[~unloaded], tq[~unloaded], t[~unloaded]
+        df, F, tq, t = (
+            df[~unloaded].reset_index(drop=True),
+            F[~unloaded],
+            tq[~unloaded],
+            t[~unloaded],
+        )
     check_static_force(path, F, mass)
-    offset = np.asarray(rc.sensor_offset_cm, dtype=float) / 100.0
+    offset = from_cm(rc.sensor_offset_cm)
     if set(COG) <= set(df.columns):
         obs = df[COG].to_numpy(dtype=float)
     else:
-        obs = wrench_cog(F, tq, df[GRIP].to_numpy(dtype=float) + offset, float(rc.cog_along_force_cm) / 100.0)
+        obs = wrench_cog(
+            F, tq, df[GRIP].to_numpy(dtype=float) + offset, from_cm(float(rc.cog_along_force_cm))
+        )
     truth = df[TRUE].to_numpy(dtype=float) if set(TRUE) <= set(df.columns) else None
     prior, t0 = None, t[0] - tau
     if set(PRIOR) <= set(df.columns) and np.isfinite(df[PRIOR].iloc[0].to_numpy(dtype=float)).all():
         prior, t0 = df[PRIOR[1:]].iloc[0].to_numpy(dtype=float), float(df["prior_t"].iloc[0])
     elif rc.prior_state is not None:
         if len(rc.prior_state) != 6 or rc.prior_t is None:
-            raise RecordingError(f"{path}: recording.prior_state needs 6 values and recording.prior_t a time")
+            raise RecordingError(
+                f"{path}: recording.prior_state needs 6 values and recording.prior_t a time"
+            )
         prior, t0 = np.asarray(rc.prior_state, dtype=float), float(rc.prior_t)
     if t[0] <= t0:
         raise RecordingError(f"{path}: prior time {t0} s is not before the first sample ({t[0]} s)")
@@ -255,13 +336,19 @@ def load(rc: DictConfig, cfg: DictConfig) -> Recording:
     if prior is None:  # the first row only initialises: its observation and the lift speed
         first_obs = vals[0, 6:9]
         if not np.isfinite(first_obs).all():
-            raise RecordingError(f"{path}: no prior_* columns and no CoG observation on the first row to start from")
-        prior = np.concatenate([first_obs, [0.0, 0.0, float(cfg.meat.initial_speed_cm_s) / 100.0]])
+            raise RecordingError(
+                f"{path}: no prior_* columns and no CoG observation on the first row to start from"
+            )
+        prior = np.concatenate([first_obs, [0.0, 0.0, from_cm(float(initial_speed_cm_s))]])
         grid, vals, avail = grid[1:], vals[1:], avail[1:]
     F_g, tq_g, obs_g = vals[:, 0:3], vals[:, 3:6], vals[:, 6:9]
     has_obs = avail & np.isfinite(obs_g).all(axis=1)
     meas = Measurements(
-        force=np.where(avail[:, None], F_g, np.nan), torque=np.where(avail[:, None], tq_g, np.nan),
-        obs=np.where(has_obs[:, None], obs_g, np.nan)[:, None, :], n_obs=has_obs.astype(int),
-        available=avail, detected=has_obs)
+        force=np.where(avail[:, None], F_g, np.nan),
+        torque=np.where(avail[:, None], tq_g, np.nan),
+        obs=np.where(has_obs[:, None], obs_g, np.nan)[:, None, :],
+        n_obs=has_obs.astype(int),
+        available=avail,
+        detected=has_obs,
+    )
     return Recording(path, grid, meas, vals[:, 9:12] if truth is not None else None, prior)

@@ -19,24 +19,18 @@ from typing import ClassVar
 
 import numpy as np
 
+from stbphd_cli.fields import param
 from stbphd_cli.registry import CONTROLLERS
+from stbphd_cli.units import from_cm
 
 
 @dataclass
 class ControllerParams:
     name: str = "none"
-    gain_per_s: float = 1.0  # k
-    max_tilt_rate_deg_s: float = 20.0
-    max_tilt_deg: float = 30.0
-    min_lever_cm: float = 1.0  # l_min
-
-
-CONTROLLER_CHECKS: list = [
-    ("gain_per_s", lambda v: v >= 0, ">= 0"),
-    ("max_tilt_rate_deg_s", lambda v: v >= 0, ">= 0"),
-    ("max_tilt_deg", lambda v: 0 <= v < 90, "in [0, 90)"),
-    ("min_lever_cm", lambda v: v > 0, "> 0"),
-]
+    gain_per_s: float = param(1.0, ge=0, unit="1/s", doc="k")
+    max_tilt_rate_deg_s: float = param(20.0, ge=0, unit="deg/s")
+    max_tilt_deg: float = param(30.0, ge=0, lt=90, unit="deg")
+    min_lever_cm: float = param(1.0, gt=0, unit="cm", doc="l_min")
 
 
 @dataclass(frozen=True)
@@ -51,7 +45,7 @@ class Command:
 @dataclass(frozen=True)
 class NoCorrection:
     Params: ClassVar[type] = ControllerParams
-    CHECKS: ClassVar[list] = CONTROLLER_CHECKS
+    CHECKS: ClassVar[tuple] = ()
 
     @classmethod
     def build(cls, p, tau: float) -> "NoCorrection":
@@ -65,7 +59,7 @@ class NoCorrection:
 @dataclass(frozen=True)
 class PostureCorrection:
     Params: ClassVar[type] = ControllerParams
-    CHECKS: ClassVar[list] = CONTROLLER_CHECKS
+    CHECKS: ClassVar[tuple] = ()
 
     tau: float
     gain: float
@@ -75,8 +69,13 @@ class PostureCorrection:
 
     @classmethod
     def build(cls, p, tau: float) -> "PostureCorrection":
-        return cls(tau, float(p.gain_per_s), np.deg2rad(float(p.max_tilt_rate_deg_s)),
-                   np.deg2rad(float(p.max_tilt_deg)), float(p.min_lever_cm) / 100)
+        return cls(
+            tau,
+            float(p.gain_per_s),
+            np.deg2rad(float(p.max_tilt_rate_deg_s)),
+            np.deg2rad(float(p.max_tilt_deg)),
+            from_cm(float(p.min_lever_cm)),
+        )
 
     def step(self, tilt: np.ndarray, estimate: np.ndarray | None, grip: np.ndarray) -> Command:
         """One control step from the CoG estimate (3,) or None and the grasp centre (3,)."""

@@ -15,10 +15,27 @@ thresholds in docs/metrics.md.
 
 from __future__ import annotations
 
-import numpy as np
-from omegaconf import DictConfig
+from dataclasses import dataclass
 
-G = 9.81
+import numpy as np
+
+from stbphd_cli.fields import param
+from stbphd_cli.units import G, from_cm
+
+
+@dataclass
+class GraspParams:
+    """When the grasp slips and when it counts as stable."""
+
+    friction_mu: float = param(0.08, ge=0, doc="claw friction coefficient (paper: 0.05-0.1)")
+    claw_normal_force_n: float = param(80.0, ge=0, unit="N", doc="normal force of each claw")
+    moment_threshold_cm: float = param(
+        1.0, gt=0, unit="cm", doc="stable: moment below M g times this lateral offset"
+    )
+    speed_threshold_cm_s: float = param(
+        1.0, gt=0, unit="cm/s", doc="... and CoG speed relative to the gripper below this"
+    )
+    dwell_s: float = param(0.5, gt=0, unit="s", doc="... for this long")
 
 
 def moment_imbalance(cog: np.ndarray, grip: np.ndarray, mass: float) -> np.ndarray:
@@ -26,7 +43,9 @@ def moment_imbalance(cog: np.ndarray, grip: np.ndarray, mass: float) -> np.ndarr
     return mass * G * np.linalg.norm((cog - grip)[:, :2], axis=1)
 
 
-def friction_capacity(mu: float, normal_force: float, claws: np.ndarray, centre: np.ndarray) -> float:
+def friction_capacity(
+    mu: float, normal_force: float, claws: np.ndarray, centre: np.ndarray
+) -> float:
     """T_f = mu N sum_i rho_i (N m) for claw points (n, 3) around the grasp centre (3,)."""
     return float(mu * normal_force * np.linalg.norm((claws - centre)[:, :2], axis=1).sum())
 
@@ -36,8 +55,15 @@ def first_true(mask: np.ndarray) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
-def tc_time(t: np.ndarray, moment: np.ndarray, rel_speed: np.ndarray, slip_k: int | None,
-            moment_thr: float, speed_thr: float, dwell: int) -> float:
+def tc_time(
+    t: np.ndarray,
+    moment: np.ndarray,
+    rel_speed: np.ndarray,
+    slip_k: int | None,
+    moment_thr: float,
+    speed_thr: float,
+    dwell: int,
+) -> float:
     """First t_k with moment < moment_thr and rel_speed < speed_thr over k .. k + dwell - 1,
     before any slip; NaN if none."""
     ok = (moment < moment_thr) & (rel_speed < speed_thr)
@@ -48,18 +74,43 @@ def tc_time(t: np.ndarray, moment: np.ndarray, rel_speed: np.ndarray, slip_k: in
     return float(t[k]) if k is not None else float("nan")
 
 
-def outcome(t: np.ndarray, cog: np.ndarray, vel: np.ndarray, grip: np.ndarray, grip_vel: np.ndarray,
-            mass: float, claws: np.ndarray, tau: float, g: DictConfig) -> tuple[dict, dict]:
+def outcome(
+    t: np.ndarray,
+    cog: np.ndarray,
+    vel: np.ndarray,
+    grip: np.ndarray,
+    grip_vel: np.ndarray,
+    mass: float,
+    claws: np.ndarray,
+    tau: float,
+    g: GraspParams,
+) -> tuple[dict, dict]:
     """Per-trial grasp metrics and per-step series (moment_nm, slipped) for t (N+1,)."""
     moment = moment_imbalance(cog, grip, mass)
-    cap = friction_capacity(float(g.friction_mu), float(g.claw_normal_force_n), claws, claws.mean(axis=0))
+    cap = friction_capacity(
+        float(g.friction_mu), float(g.claw_normal_force_n), claws, claws.mean(axis=0)
+    )
     slip_k = first_true(moment > cap)
     rel_speed = np.linalg.norm(vel - grip_vel, axis=1)
-    tc = tc_time(t, moment, rel_speed, slip_k, mass * G * float(g.moment_threshold_cm) / 100,
-                 float(g.speed_threshold_cm_s) / 100, max(1, int(round(float(g.dwell_s) / tau))))
+    tc = tc_time(
+        t,
+        moment,
+        rel_speed,
+        slip_k,
+        from_cm(mass * G * float(g.moment_threshold_cm)),
+        from_cm(float(g.speed_threshold_cm_s)),
+        max(1, int(round(float(g.dwell_s) / tau))),
+    )
     slipped = np.zeros(t.size, dtype=bool)
     if slip_k is not None:
         slipped[slip_k:] = True
-    return ({"tc_time_s": tc, "success": bool(np.isfinite(tc)), "slipped": slip_k is not None,
-             "peak_moment_nm": float(moment.max()), "friction_capacity_nm": cap},
-            {"moment_nm": moment, "slipped": slipped})
+    return (
+        {
+            "tc_time_s": tc,
+            "success": bool(np.isfinite(tc)),
+            "slipped": slip_k is not None,
+            "peak_moment_nm": float(moment.max()),
+            "friction_capacity_nm": cap,
+        },
+        {"moment_nm": moment, "slipped": slipped},
+    )

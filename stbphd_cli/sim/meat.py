@@ -4,11 +4,50 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import List, Optional
 
 import numpy as np
-from omegaconf import DictConfig
 
-GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2 (Table 1: g = 9.81 N/kg)
+from stbphd_cli.fields import param
+from stbphd_cli.units import from_cm
+
+
+@dataclass
+class MeatParams:
+    """A meat cut (paper Table 1). Give `mass` or `volume`; the other is rho0 times/over it.
+
+    If `mass` is set it wins and the volume is mass / rho0 (so `mass=5.74` on any preset
+    resizes the cut); otherwise mass = rho0 * volume.
+    """
+
+    name: str = "sim_cut"
+    mass: Optional[float] = param(None, gt=0, nullable=True, unit="kg")
+    volume: Optional[float] = param(None, gt=0, nullable=True, unit="m^3")
+    rho0: float = param(975.0, gt=0, unit="kg/m^3", doc="mean density")
+    aspect: List[float] = param(
+        [1.0, 1.0, 1.0], gt=0, length=3, allowed="3 positive ratios", doc="box side ratios x:y:z"
+    )
+    shape: str = param(
+        "box",
+        choices=("box", "blob"),
+        doc="box, or blob: a seeded smooth irregular cut of the same volume",
+    )
+    blob_roughness: float = param(0.15, ge=0, lt=0.5, doc="relative radius modulation of the blob")
+    blob_modes: int = param(4, ge=1)
+    density_amplitude: float = param(0.04, ge=0, lt=1, doc="std of delta_rho / rho0 (zero-sum)")
+    density_modes: int = param(6, ge=1, doc="smooth random Fourier modes in delta_rho")
+    E: float = param(3.0e6, gt=0, unit="Pa", doc="Young's modulus")
+    nu: float = param(0.45, gt=0, lt=0.5, doc="Poisson's ratio")
+    claws: int = param(6, ge=1)
+    claw_angles_deg: Optional[List[float]] = param(
+        None, nullable=True, unit="deg", doc="around the vertical axis; null = even"
+    )
+    claw_jitter_deg: float = param(12.0, ge=0, unit="deg", doc="seeded asymmetry per claw angle")
+    claw_height_frac: float = param(0.6, gt=0, lt=1, doc="claw contact height / box height")
+    initial_cog_cm: List[float] = param(
+        [24.97, 20.01, 7.49], length=3, allowed="3 coordinates", unit="cm"
+    )
+    initial_speed_cm_s: float = param(2.0, ge=0, unit="cm/s", doc="initial lift speed")
 
 
 @dataclass(frozen=True)
@@ -39,14 +78,19 @@ class Shape:
         return self.half * (1.0 + (self.eps if self.kind == "blob" else 0.0))
 
 
-def make_shape(spec: DictConfig, dims: np.ndarray, rng: np.random.Generator) -> Shape:
+def make_shape(spec: MeatParams, dims: np.ndarray, rng: np.random.Generator) -> Shape:
     if spec.shape == "box":
         return Shape("box", dims / 2, np.zeros((0, 3)), np.zeros(0), 0.0)
     # An ellipsoid of the box's volume: semi-axes (6 / pi)^(1/3) times the half sides.
     half = dims / 2 * (6.0 / np.pi) ** (1.0 / 3.0)
     J = int(spec.blob_modes)
-    blob = Shape("blob", half, rng.normal(0.0, 2.0, size=(J, 3)), rng.uniform(0, 2 * np.pi, J),
-                 float(spec.blob_roughness))
+    blob = Shape(
+        "blob",
+        half,
+        rng.normal(0.0, 2.0, size=(J, 3)),
+        rng.uniform(0, 2 * np.pi, J),
+        float(spec.blob_roughness),
+    )
     # The modulation changes the volume: rescale so the blob has the spec's volume (counted
     # on a 48^3 grid over its bounding box).
     pts = cell_centres(2 * blob.extent, 48)
@@ -84,7 +128,7 @@ class MeatCut:
         return self.claws.mean(axis=0)
 
 
-def mass_and_volume(spec: DictConfig) -> tuple[float, float]:
+def mass_and_volume(spec: MeatParams) -> tuple[float, float]:
     """M and V from the spec: a given mass wins (V = M / rho0), else M = rho0 V."""
     if spec.mass is not None:
         return float(spec.mass), float(spec.mass) / float(spec.rho0)
@@ -119,14 +163,17 @@ class DensityField:
         return f * (self.amplitude / std) if std > 0 else f
 
 
-def draw_density(dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator) -> DensityField:
+def draw_density(
+    dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator
+) -> DensityField:
     k = rng.uniform(-1.0, 1.0, size=(modes, 3)) * (2.0 * np.pi / dims)
     phi = rng.uniform(0.0, 2.0 * np.pi, size=modes)
     return DensityField(k, phi, float(amplitude))
 
 
-def density_field(points: np.ndarray, dims: np.ndarray, amplitude: float, modes: int,
-                  rng: np.random.Generator) -> np.ndarray:
+def density_field(
+    points: np.ndarray, dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator
+) -> np.ndarray:
     """A fresh field evaluated at `points` (N, 3): draw_density(...).relative(points)."""
     return draw_density(dims, amplitude, modes, rng).relative(points)
 
@@ -152,7 +199,7 @@ def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.
     return d * lo[:, None] + [0.0, 0.0, z]
 
 
-def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> MeatCut:
+def build_meat(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> MeatCut:
     """Sample one meat cut: the density field on the grid^3 lumped-mass points inside the
     shape gives the CoG offset r_c - centre = (1/M) sum_i m_i b_i, m_i = M (1 + delta_i) / N."""
     mass, volume = mass_and_volume(spec)
@@ -172,7 +219,9 @@ def build_meat(spec: DictConfig, rng: np.random.Generator, grid: int = 11) -> Me
     else:
         angles = np.arange(n) * 360.0 / n
     angles = angles + rng.normal(0.0, float(spec.claw_jitter_deg), size=n)
-    cog0 = np.asarray(spec.initial_cog_cm, dtype=float) / 100.0
+    cog0 = from_cm(spec.initial_cog_cm)
     centre = cog0 - offset
     claws = claw_points(shape, angles, float(spec.claw_height_frac)) + centre
-    return MeatCut(mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu), shape)
+    return MeatCut(
+        mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu), shape
+    )

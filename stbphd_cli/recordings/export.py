@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stbphd_cli.recording import COG, FORCE, GRIP, PRIOR, TORQUE, TRUE, XYZ, RecordingError
+from stbphd_cli.recordings.readers import COG, FORCE, GRIP, PRIOR, TORQUE, TRUE, XYZ, RecordingError
 
 FORMATS = ("csv", "parquet", "rosbag")
 TOPICS = {"wrench": "/ft_sensor/wrench", "cog": "/cog", "truth": "/cog_truth"}
@@ -29,17 +29,24 @@ def recording_frame(run_dir: Path, trial: int) -> pd.DataFrame:
     steps = pd.read_parquet(steps_path)
     summary = pd.read_parquet(summary_path)
     if trial not in set(summary["trial"]):
-        raise RecordingError(f"{run_dir}: no trial {trial} (trials: {sorted(set(summary['trial']))})")
+        raise RecordingError(
+            f"{run_dir}: no trial {trial} (trials: {sorted(set(summary['trial']))})"
+        )
     if (summary["source"] != "simulator").any():
         raise RecordingError(f"{run_dir}: not a simulated run; only simulated runs can be exported")
     st = steps[(steps["trial"] == trial) & steps["available"]].reset_index(drop=True)
     row = summary[summary["trial"] == trial].iloc[0]
     out = pd.DataFrame({"time": st["t"]})
-    for cols, src in ((FORCE, "force_{}_n"), (TORQUE, "torque_{}_nm"), (GRIP, "grip_{}_m"),
-                      (COG, "obs_{}_m"), (TRUE, "true_{}_m")):
-        for c, a in zip(cols, XYZ):
+    for cols, src in (
+        (FORCE, "force_{}_n"),
+        (TORQUE, "torque_{}_nm"),
+        (GRIP, "grip_{}_m"),
+        (COG, "obs_{}_m"),
+        (TRUE, "true_{}_m"),
+    ):
+        for c, a in zip(cols, XYZ, strict=True):
             out[c] = st[src.format(a)].to_numpy()
-    for c, v in zip(PRIOR, prior_of(steps, row)):
+    for c, v in zip(PRIOR, prior_of(steps, row), strict=True):
         out[c] = np.nan
         out.loc[0, c] = v
     return out
@@ -50,7 +57,9 @@ def prior_of(steps: pd.DataFrame, row: pd.Series) -> list[float]:
     step before the first sample."""
     t = np.sort(steps["t"].unique())
     t0 = float(t[0] - (t[1] - t[0]))
-    return [t0] + [float(row[f"prior_{k}"]) for k in ("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s")]
+    return [t0] + [
+        float(row[f"prior_{k}"]) for k in ("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s")
+    ]
 
 
 def write_bag(df: pd.DataFrame, path: Path) -> None:
@@ -64,12 +73,19 @@ def write_bag(df: pd.DataFrame, path: Path) -> None:
     Wrench, WS = ts.types["geometry_msgs/msg/Wrench"], ts.types["geometry_msgs/msg/WrenchStamped"]
     PS = ts.types["geometry_msgs/msg/PointStamped"]
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        conns = {k: w.add_connection(t, (WS if k == "wrench" else PS).__msgtype__, typestore=ts)
-                 for k, t in TOPICS.items()}
+        conns = {
+            k: w.add_connection(t, (WS if k == "wrench" else PS).__msgtype__, typestore=ts)
+            for k, t in TOPICS.items()
+        }
         for r in df.itertuples(index=False):
             ns = int(round(r.time * 1e9))
             hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="world")
-            msg = WS(header=hdr, wrench=Wrench(force=Vec(x=r.fx, y=r.fy, z=r.fz), torque=Vec(x=r.tx, y=r.ty, z=r.tz)))
+            msg = WS(
+                header=hdr,
+                wrench=Wrench(
+                    force=Vec(x=r.fx, y=r.fy, z=r.fz), torque=Vec(x=r.tx, y=r.ty, z=r.tz)
+                ),
+            )
             w.write(conns["wrench"], ns, ts.serialize_cdr(msg, WS.__msgtype__))
             for key, cols in (("cog", COG), ("truth", TRUE)):
                 p = [getattr(r, c) for c in cols]
@@ -83,8 +99,12 @@ def bag_overrides(run_dir: Path, trial: int) -> list[str]:
     df = recording_frame(run_dir, trial)
     p = df.loc[0, PRIOR].to_numpy(dtype=float)
     state = ",".join(f"{v:.17g}" for v in p[1:])
-    return [f"recording.prior_t={p[0]:.17g}", f"recording.prior_state=[{state}]",
-            f"recording.cog_topic={TOPICS['cog']}", f"recording.truth_topic={TOPICS['truth']}"]
+    return [
+        f"recording.prior_t={p[0]:.17g}",
+        f"recording.prior_state=[{state}]",
+        f"recording.cog_topic={TOPICS['cog']}",
+        f"recording.truth_topic={TOPICS['truth']}",
+    ]
 
 
 def export(run_dir: Path, trial: int, fmt: str, out: Path) -> Path:

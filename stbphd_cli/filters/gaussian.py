@@ -42,10 +42,10 @@ def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     n, k, p = A.shape[0], A.shape[1], B.shape[1]
     out = np.zeros((n, p))
     for i in range(n):
-        for l in range(k):
-            a = A[i, l]
+        for q in range(k):
+            a = A[i, q]
             for j in range(p):
-                out[i, j] += a * B[l, j]
+                out[i, j] += a * B[q, j]
     return out
 
 
@@ -57,8 +57,8 @@ def mm_t(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     for i in range(n):
         for j in range(p):
             acc = 0.0
-            for l in range(k):
-                acc += A[i, l] * B[j, l]
+            for q in range(k):
+                acc += A[i, q] * B[j, q]
             out[i, j] = acc
     return out
 
@@ -70,8 +70,8 @@ def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.empty(n)
     for i in range(n):
         acc = 0.0
-        for l in range(k):
-            acc += A[i, l] * x[l]
+        for q in range(k):
+            acc += A[i, q] * x[q]
         out[i] = acc
     return out
 
@@ -134,8 +134,9 @@ def spd_inv(A: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 @njit(cache=True)
-def kf_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
-               Bu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def kf_predict(
+    m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, Bu: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Kalman prediction with a control term, per component j:
 
     m_j' = F m_j + B u
@@ -151,8 +152,8 @@ def kf_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
         for a in range(n):
             for c in range(a, n):
                 acc = Q[a, c]
-                for l in range(n):
-                    acc += FP[a, l] * F[c, l]
+                for q in range(n):
+                    acc += FP[a, q] * F[c, q]
                 P_pred[j, a, c] = acc
                 P_pred[j, c, a] = acc
     return m_pred, P_pred
@@ -177,17 +178,20 @@ def joseph(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.nda
         for a in range(n):
             for c in range(a, n):
                 acc = 0.0
-                for l in range(n):
-                    acc += AP[a, l] * A[c, l]
-                for l in range(d):
-                    acc += KR[a, l] * K[j, c, l]
+                for q in range(n):
+                    acc += AP[a, q] * A[c, q]
+                for q in range(d):
+                    acc += KR[a, q] * K[j, c, q]
                 out[j, a, c] = acc
                 out[j, c, a] = acc
     return out
 
 
 @njit(cache=True)
-def _update_terms(m, P, H, R):
+def gain_terms(m, P, H, R):
+    """The measurement-independent Kalman terms of J components, compiled: for m (J, n),
+    P (J, n, n), H (d, n), R (d, d) returns z_pred = H m (J, d), S = H P H^T + R (J, d, d),
+    S^-1 (J, d, d), ln det S (J,) and the gain K = P H^T S^-1 (J, n, d)."""
     J, d = m.shape[0], H.shape[0]
     z_pred = np.empty((J, d))
     S = np.empty((J, d, d))
@@ -227,7 +231,7 @@ def kf_update_terms(m: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray) 
     K = P H^T S^-1
     P+ = (I - K H) P (I - K H)^T + K R K^T   (Joseph: stays symmetric PSD)
     """
-    z_pred, S, S_inv, log_det, K = _update_terms(m, P, H, R)
+    z_pred, S, S_inv, log_det, K = gain_terms(m, P, H, R)
     return UpdateTerms(z_pred, S, S_inv, log_det, K, joseph(P, K, H, R))
 
 
@@ -242,8 +246,9 @@ def updated_means(m: np.ndarray, K: np.ndarray, z_pred: np.ndarray, Z: np.ndarra
     return out
 
 
-def kf_update(m: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray,
-              R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def kf_update(
+    m: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Single-measurement Kalman update of every component: m+ = m + K (z - H m), Joseph P+."""
     t = kf_update_terms(m, P, H, R)
     return updated_means(m, t.K, t.z_pred, z[None, :])[0], t.P_upd
@@ -298,7 +303,9 @@ def mahalanobis2_chol(L: np.ndarray, x: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _merge(w, m, P, prune, merge, cap):
+def reduce_mixture(w, m, P, prune, merge, cap):
+    """The compiled kernel of prune_merge_cap (Vo & Ma 2006, Table II) on the arrays of a
+    mixture: w (J,), m (J, n), P (J, n, n) -> (w, m, P) reduced, heaviest first."""
     J, n = m.shape
     remaining = w >= prune
     L = np.empty_like(P)
@@ -358,7 +365,7 @@ def prune_merge_cap(gm: GaussianMixture, prune: float, merge: float, cap: int) -
     Gaussian:  w = sum w_i,  m = sum w_i m_i / w,  P = sum w_i (P_i + (m - m_i)(m - m_i)^T) / w.
     Keep at most `cap` components, heaviest first.
     """
-    return GaussianMixture(*_merge(gm.weights, gm.means, gm.covs, prune, merge, cap))
+    return GaussianMixture(*reduce_mixture(gm.weights, gm.means, gm.covs, prune, merge, cap))
 
 
 @njit(cache=True)
@@ -366,8 +373,7 @@ def gm_phd_predict(w, m, P, F, Q, Bu, p_s, w_b, m_b, P_b):
     """GM-PHD prediction (Vo & Ma 2006, eq. 20-22): survivors p_S w_j N(F m_j + B u,
     F P_j F^T + Q), followed by the birth components (w_b, m_b, P_b). Returns (w, m, P)."""
     m_s, P_s = kf_predict(m, P, F, Q, Bu)
-    return (np.concatenate((p_s * w, w_b)), np.concatenate((m_s, m_b)),
-            np.concatenate((P_s, P_b)))
+    return (np.concatenate((p_s * w, w_b)), np.concatenate((m_s, m_b)), np.concatenate((P_s, P_b)))
 
 
 @njit(cache=True)
@@ -380,7 +386,7 @@ def gm_phd_update(w, m, P, Z, H, R, p_d, kappa):
     Returns (w, m, P) with the J missed components first, then M x J detected ones."""
     J, n = m.shape
     M = Z.shape[0]
-    z_pred, S, S_inv, log_det, K = _update_terms(m, P, H, R)
+    z_pred, S, S_inv, log_det, K = gain_terms(m, P, H, R)
     P_upd = joseph(P, K, H, R)
     ll = _log_likelihoods(Z, z_pred, S_inv, log_det)
     w_out = np.empty(J * (M + 1))
@@ -394,14 +400,15 @@ def gm_phd_update(w, m, P, Z, H, R, p_d, kappa):
         num = p_d * w * np.exp(ll[i])
         den = kappa + num.sum()
         a = J * (i + 1)
-        w_out[a:a + J] = num / den if den > 0 else 0.0 * num
-        m_out[a:a + J] = m_det[i]
-        P_out[a:a + J] = P_upd
+        w_out[a : a + J] = num / den if den > 0 else 0.0 * num
+        m_out[a : a + J] = m_det[i]
+        P_out[a : a + J] = P_upd
     return w_out, m_out, P_out
 
 
-def trajectory_predict(m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
-                       Bu: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+def trajectory_predict(
+    m: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, Bu: np.ndarray, window: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Prediction of a Gaussian over a trajectory window [x_{k-l+1}, ..., x_k] (l n,)
     (Garcia-Fernandez et al. 2020): append x_{k+1} = F x_k + B u + w, i.e.
 

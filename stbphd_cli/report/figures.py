@@ -3,8 +3,6 @@ time), 5 (the gamma ablation) and 7-9 (the mass x loss grid with force and loss 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -14,20 +12,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from stbphd_cli.report import TABLE4_ROWS, mean_ci, paper_values, select  # noqa: E402
+from stbphd_cli.io import atomic_write  # noqa: E402
+from stbphd_cli.report.tables import TABLE4_ROWS, mean_ci, paper_values, select  # noqa: E402
+from stbphd_cli.units import to_cm  # noqa: E402
 
 DPI = 100
 
 
 def save(fig, path: Path) -> Path:
     """Atomic PNG write."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    fig.savefig(tmp, dpi=DPI)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def open_loop(runs: pd.DataFrame) -> pd.DataFrame:
@@ -36,8 +33,13 @@ def open_loop(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def steps_of(runs: pd.DataFrame) -> pd.DataFrame:
-    return pd.concat([pd.read_parquet(Path(d) / "trials.parquet").assign(run_dir=d)
-                      for d in runs["run_dir"].unique()], ignore_index=True)
+    return pd.concat(
+        [
+            pd.read_parquet(Path(d) / "trials.parquet").assign(run_dir=d)
+            for d in runs["run_dir"].unique()
+        ],
+        ignore_index=True,
+    )
 
 
 def trajectories(df: pd.DataFrame, out: Path) -> Path | None:
@@ -52,8 +54,10 @@ def trajectories(df: pd.DataFrame, out: Path) -> Path | None:
         s = steps_of(runs.head(1))
         s = s[s["trial"] == s["trial"].min()]
         ax = fig.add_subplot(3, 3, i + 1, projection="3d")
-        ax.plot(s["true_x_m"] * 100, s["true_y_m"] * 100, s["true_z_m"] * 100, "b-", label="true")
-        ax.scatter(s["est_x_m"] * 100, s["est_y_m"] * 100, s["est_z_m"] * 100, c="r", s=4, label="estimate")
+        true = [to_cm(s[f"true_{a}_m"]) for a in "xyz"]
+        est = [to_cm(s[f"est_{a}_m"]) for a in "xyz"]
+        ax.plot(*true, "b-", label="true")
+        ax.scatter(*est, c="r", s=4, label="estimate")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("x cm", fontsize=7)
         ax.set_ylabel("y cm", fontsize=7)
@@ -90,10 +94,18 @@ def gamma_ablation(df: pd.DataFrame, out: Path) -> Path | None:
         return None
     paper = paper_values("table5")
     fig, axes = plt.subplots(1, 3, figsize=(12, 4))
-    for ax, (metric, label) in zip(axes, (("ospa_pct", "OSPA (%)"), ("atcd_pct", "ATCD (%)"), ("mean_error_cm", "d̄ (cm)"))):
+    panels = (("ospa_pct", "OSPA (%)"), ("atcd_pct", "ATCD (%)"), ("mean_error_cm", "d̄ (cm)"))
+    for ax, (metric, label) in zip(axes, panels, strict=True):
         g = sorted(t5["gamma"].unique())
         stats_ = [mean_ci(t5[t5["gamma"] == x][metric].to_numpy()) for x in g]
-        ax.errorbar(g, [s[0] for s in stats_], yerr=[s[1] for s in stats_], fmt="o-", capsize=3, label="ours (95 % CI)")
+        ax.errorbar(
+            g,
+            [s[0] for s in stats_],
+            yerr=[s[1] for s in stats_],
+            fmt="o-",
+            capsize=3,
+            label="ours (95 % CI)",
+        )
         pg = [x for x in (0, 0.3, 0.5, 0.7, 1) if (f"gamma={x:g}", metric) in paper]
         ax.plot(pg, [paper[(f"gamma={x:g}", metric)] for x in pg], "s--", label="paper")
         ax.set_xlabel("γ")
@@ -122,7 +134,13 @@ def mass_loss_grid(df: pd.DataFrame, out: Path) -> Path | None:
             ax.plot(s["t"], s["force_true_z_n"], "k-", lw=1, label="true F_z")
             ax.plot(s["t"], s["force_z_n"], ".", ms=2, label="measured F_z")
             lost = s.loc[~s["available"], "t"]
-            ax.plot(lost, np.full(len(lost), s["force_true_z_n"].min()), "rx", ms=4, label="lost F/T step")
+            ax.plot(
+                lost,
+                np.full(len(lost), s["force_true_z_n"].min()),
+                "rx",
+                ms=4,
+                label="lost F/T step",
+            )
             o = mean_ci(runs["ospa_pct"].to_numpy())
             ax.set_title(f"{m:g} kg, loss {lo:.0%}: OSPA {o[0]:.1f} %", fontsize=9)
             ax.tick_params(labelsize=7)
@@ -140,19 +158,43 @@ def posture_correction(df: pd.DataFrame, out: Path) -> Path | None:
     t4 = select(df, "table4")
     if t4.empty or "controller" not in t4:
         return None
-    runs = {c: t4[(t4["filter"] == "stb_phd") & (t4["controller"] == c)] for c in ("none", "posture")}
+    runs = {
+        c: t4[(t4["filter"] == "stb_phd") & (t4["controller"] == c)] for c in ("none", "posture")
+    }
     if any(r.empty for r in runs.values()):
         return None
-    steps = {c: (lambda s: s[s["trial"] == s["trial"].min()])(steps_of(r.head(1))) for c, r in runs.items()}
+    steps = {
+        c: (lambda s: s[s["trial"] == s["trial"].min()])(steps_of(r.head(1)))
+        for c, r in runs.items()
+    }
     on, off = steps["posture"], steps["none"]
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for ax, a in zip(axes, "xy"):
+    for ax, a in zip(axes, "xy", strict=True):
         g = on[f"grip_{a}_m"]
-        ax.plot(on["t"], (on[f"obs_{a}_m"] - g) * 100, ".", ms=3, color="0.6", label="measured CoG")
-        ax.plot(on["t"], (on[f"est_{a}_m"] - g) * 100, "ro", ms=3, mfc="none", label="predicted (STB-PHD)")
-        ax.plot(on["t"], (on[f"ref_{a}_m"] - g) * 100, "r--", lw=1, label="reference (dynamics)")
-        ax.plot(on["t"], (on[f"true_{a}_m"] - g) * 100, "r*-", ms=3, lw=0.8, label="corrected CoG (true)")
-        ax.plot(off["t"], (off[f"true_{a}_m"] - off[f"grip_{a}_m"]) * 100, "b-", label="uncorrected CoG (true)")
+        ax.plot(on["t"], to_cm(on[f"obs_{a}_m"] - g), ".", ms=3, color="0.6", label="measured CoG")
+        ax.plot(
+            on["t"],
+            to_cm(on[f"est_{a}_m"] - g),
+            "ro",
+            ms=3,
+            mfc="none",
+            label="predicted (STB-PHD)",
+        )
+        ax.plot(on["t"], to_cm(on[f"ref_{a}_m"] - g), "r--", lw=1, label="reference (dynamics)")
+        ax.plot(
+            on["t"],
+            to_cm(on[f"true_{a}_m"] - g),
+            "r*-",
+            ms=3,
+            lw=0.8,
+            label="corrected CoG (true)",
+        )
+        ax.plot(
+            off["t"],
+            to_cm(off[f"true_{a}_m"] - off[f"grip_{a}_m"]),
+            "b-",
+            label="uncorrected CoG (true)",
+        )
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{a} offset from grasp centre (cm)")
     axes[0].legend(fontsize=8, ncol=2)
@@ -163,6 +205,8 @@ def posture_correction(df: pd.DataFrame, out: Path) -> Path | None:
 
 
 def all_figures(df: pd.DataFrame, out: Path) -> list[Path]:
-    figs = [f(df, out) for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid,
-                                 posture_correction)]
+    figs = [
+        f(df, out)
+        for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid, posture_correction)
+    ]
     return [f for f in figs if f is not None]

@@ -1,27 +1,31 @@
 """The closed loop: dynamics -> sensors -> filter -> controller -> gripper pose -> dynamics,
 step by step, so that the correction changes the true CoG trajectory and the F/T sensor sees
-the result. Uses the same sensor noise draws as the open-loop pipeline (scenario.draw_noise),
+the result. Uses the same sensor noise draws as the open-loop pipeline (sensors.draw_noise),
 so with the `none` controller it reproduces the open-loop run exactly.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
-from omegaconf import DictConfig
 
-from stbphd_cli.controller import Command
-from stbphd_cli.filters.base import collect
-from stbphd_cli.scenario import Measurements, Truth, control_input, draw_noise, measure, setup
+from stbphd_cli.sim.controller import Command
+from stbphd_cli.sim.scenario import SimSpec, setup, truth_of
+from stbphd_cli.sim.sensors import draw_noise, measure
+from stbphd_cli.streams import Measurements, Truth, control_input
 
 
-def run_closed_loop(cfg: DictConfig, rngs, filt, model, controller, prior_fn):
-    """Returns (truth, measurements, trace, tilt (N, 2) rad, tilt rate (N, 2) rad/s).
-    prior_fn(cog0, vel0) -> (m0, P0) is the filter's prior at grasp."""
-    meat, plan, backend = setup(cfg, rngs)
+def run_closed_loop(
+    spec: SimSpec, rngs, filt, mass: float, controller, prior_fn: Callable
+) -> tuple[Truth, Measurements, list, float, np.ndarray, np.ndarray]:
+    """Returns (truth, measurements, the filter's per-step outputs, its time in s, tilt
+    (N, 2) rad, tilt rate (N, 2) rad/s). `filt` is any filter (filters.Filter: init, step),
+    `mass` its model mass; prior_fn(cog0, vel0) -> (m0, P0) its prior at grasp."""
+    meat, plan, backend = setup(spec, rngs)
     n = plan.t.size - 1
-    noise = draw_noise(cfg, n, rngs)
+    noise = draw_noise(spec.sensor, spec.dropout, n, rngs)
     s = backend.init(plan)
     cog, vel = np.empty((n + 1, 3)), np.empty((n + 1, 3))
     force, torque = np.empty((n, 3)), np.empty((n, 3))
@@ -35,7 +39,7 @@ def run_closed_loop(cfg: DictConfig, rngs, filt, model, controller, prior_fn):
         s = backend.step(s, plan, cmd.tilt)
         cog[k + 1], vel[k + 1], force[k], torque[k] = s.r, s.v, s.force, s.torque
         mk = measure(s.r[None], s.force[None], s.torque[None], noise.step(k))
-        u = control_input(mk.force[0], model.mass) if mk.available[0] else None
+        u = control_input(mk.force[0], mass) if mk.available[0] else None
         t0 = time.perf_counter()
         fstate, out = filt.step(fstate, u, mk.observations(0))
         seconds += time.perf_counter() - t0
@@ -45,8 +49,7 @@ def run_closed_loop(cfg: DictConfig, rngs, filt, model, controller, prior_fn):
         rows.append(mk)
         outs.append(out)
     meas = stack(rows)
-    truth = Truth(meat, plan.t, cog, vel, force, torque, plan.p, plan.v)
-    return truth, meas, collect(outs, seconds), tilts, rates
+    return truth_of(meat, plan, cog, vel, force, torque), meas, outs, seconds, tilts, rates
 
 
 def stack(rows: list[Measurements]) -> Measurements:
@@ -55,5 +58,10 @@ def stack(rows: list[Measurements]) -> Measurements:
     obs = np.full((len(rows), m, 3), np.nan)
     for i, r in enumerate(rows):
         obs[i, : r.obs.shape[1]] = r.obs[0]
-    cat = lambda name: np.concatenate([getattr(r, name) for r in rows])  # noqa: E731
-    return Measurements(cat("force"), cat("torque"), obs, cat("n_obs"), cat("available"), cat("detected"))
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(r, name) for r in rows])
+
+    return Measurements(
+        cat("force"), cat("torque"), obs, cat("n_obs"), cat("available"), cat("detected")
+    )

@@ -3,8 +3,19 @@ Pure functions over arrays; positions in metres unless a name says cm."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+
+from stbphd_cli.fields import param
+from stbphd_cli.units import pct, to_cm
+
+
+@dataclass
+class MetricsParams:
+    ospa_c_cm: float = param(5.0, gt=0, unit="cm", doc="OSPA cut-off c; percentages are of c")
+    ospa_p: float = param(2.0, ge=1, doc="OSPA order p")
+    atcd_window: int = param(10, ge=1, unit="steps", doc="ATCD interval")
 
 
 def ospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
@@ -22,6 +33,8 @@ def ospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
         return float(c)
     if m > n:
         X, Y, m, n = Y, X, n, m
+    from scipy.optimize import linear_sum_assignment
+
     D = np.minimum(c, np.linalg.norm(X[:, None, :] - Y[None, :, :], axis=-1)) ** p
     rows, cols = linear_sum_assignment(D)
     return float(((D[rows, cols].sum() + c**p * (n - m)) / n) ** (1.0 / p))
@@ -38,6 +51,8 @@ def gospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:
     m, n = X.shape[0], Y.shape[0]
     if m == 0 or n == 0:
         return float((c**p / 2 * (m + n)) ** (1.0 / p))
+    from scipy.optimize import linear_sum_assignment
+
     D = np.minimum(c, np.linalg.norm(X[:, None, :] - Y[None, :, :], axis=-1)) ** p
     rows, cols = linear_sum_assignment(D)
     return float((D[rows, cols].sum() + c**p / 2 * abs(m - n)) ** (1.0 / p))
@@ -81,11 +96,20 @@ def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float
     if not ok.any():
         return float("nan")
     e = est_first[ok] - truth[ok]
-    return float(np.mean(np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0])))
+    return float(
+        np.mean(np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0]))
+    )
 
 
-def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np.ndarray,
-              c: float, p: float, window: int) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+def summarize(
+    est: np.ndarray,
+    n_est: np.ndarray,
+    est_cov: np.ndarray,
+    truth: np.ndarray,
+    c: float,
+    p: float,
+    window: int,
+) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Every per-trial metric (distances in cm, percentages of the OSPA cut-off c, given in
     m), and the per-step error and OSPA (cm). Steps whose truth is NaN (a recording without
     ground truth there) are not scored; with no truth at all every metric is NaN."""
@@ -99,10 +123,23 @@ def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np
         g[k] = gospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
     if not scored.any():
         nan = float("nan")
-        keys = ("ospa_cm", "ospa_pct", "gospa_cm", "set_distance_cm", "set_distance_pct", "atcd_cm",
-                "atcd_pct", "mean_error_cm", "rmse_cm", "track_loss", "nees")
-        return {k: nan for k in keys}, {"error_cm": err * 100.0, "ospa_cm": o}
-    est, n_est, est_cov, truth, first, err = (a[scored] for a in (est, n_est, est_cov, truth, first, err))
+        keys = (
+            "ospa_cm",
+            "ospa_pct",
+            "gospa_cm",
+            "set_distance_cm",
+            "set_distance_pct",
+            "atcd_cm",
+            "atcd_pct",
+            "mean_error_cm",
+            "rmse_cm",
+            "track_loss",
+            "nees",
+        )
+        return {k: nan for k in keys}, {"error_cm": to_cm(err), "ospa_cm": o}
+    est, n_est, est_cov, truth, first, err = (
+        a[scored] for a in (est, n_est, est_cov, truth, first, err)
+    )
     o, g = o[scored], g[scored]
     have = np.isfinite(err)
     pts = est[np.isfinite(est).all(axis=-1)]
@@ -110,20 +147,19 @@ def summarize(est: np.ndarray, n_est: np.ndarray, est_cov: np.ndarray, truth: np
     a = atcd(first, truth, window)
     lost = ~have
     lost[have] = err[have] > c
-    cm = 100.0
     per_step = {"error_cm": np.full(scored.size, np.nan), "ospa_cm": np.full(scored.size, np.nan)}
-    per_step["error_cm"][scored] = err * cm
-    per_step["ospa_cm"][scored] = o * cm
+    per_step["error_cm"][scored] = to_cm(err)
+    per_step["ospa_cm"][scored] = to_cm(o)
     return {
-        "ospa_cm": float(o.mean()) * cm,
-        "ospa_pct": float(o.mean()) / c * 100.0,
-        "gospa_cm": float(g.mean()) * cm,
-        "set_distance_cm": sd * cm,
-        "set_distance_pct": sd / c * 100.0,
-        "atcd_cm": a * cm,
-        "atcd_pct": a / c * 100.0,
-        "mean_error_cm": float(err[have].mean()) * cm if have.any() else float("nan"),
-        "rmse_cm": float(np.sqrt(np.mean(err[have] ** 2))) * cm if have.any() else float("nan"),
+        "ospa_cm": to_cm(float(o.mean())),
+        "ospa_pct": pct(float(o.mean()), c),
+        "gospa_cm": to_cm(float(g.mean())),
+        "set_distance_cm": to_cm(sd),
+        "set_distance_pct": pct(sd, c),
+        "atcd_cm": to_cm(a),
+        "atcd_pct": pct(a, c),
+        "mean_error_cm": to_cm(float(err[have].mean())) if have.any() else float("nan"),
+        "rmse_cm": to_cm(float(np.sqrt(np.mean(err[have] ** 2)))) if have.any() else float("nan"),
         "track_loss": float(lost.mean()),
         "nees": nees(first, est_cov, truth),
     }, per_step

@@ -1,0 +1,184 @@
+"""The filters: one protocol, what every filter returns, and the loop that drives one over
+a measurement stream.
+
+A filter is a frozen dataclass of hyperparameters, registered by name (registry.FILTERS):
+
+    Params   its config schema (a dataclass whose fields carry their ranges, fields.param)
+    CHECKS   cross-field rules the ranges cannot say: (key, allowed, fn(params) -> bool)
+    build(params, model) -> filter            from its Params and the shared CoG model
+    init(m0, P0, rng) -> state                the prior; states are frozen dataclasses
+    step(state, u, Z) -> (state, StepOutput)  one time step (u None: a lost F/T sample)
+    run(u, meas, m0, P0, rng) -> StreamOutput the whole stream (u (N, 3) the control of
+                                              every step): FilterBase steps in Python;
+                                              gm_phd and stb_phd override it with a
+                                              compiled loop over the same kernel
+
+A module here imports only streams, units, fields, registry and filters/*: the filters know
+nothing of the simulator (see tests/test_layout.py).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, ClassVar, NamedTuple, Protocol
+
+import numpy as np
+
+from stbphd_cli.filters.model import LinearModel
+from stbphd_cli.streams import Measurements, control_input
+
+NAN3 = np.full(3, np.nan)
+NAN33 = np.full((3, 3), np.nan)
+
+
+class StepOutput(NamedTuple):
+    """est (K, 3): the extracted CoG set (K may be 0); est_cov (3, 3): position covariance
+    of the first (heaviest) estimate, NaN if K = 0; kl: D_KL of the step (NaN if the filter
+    has none); compensated: whether a correction was applied; ref (3,): the physics
+    reference (NaN if none)."""
+
+    est: np.ndarray
+    est_cov: np.ndarray
+    kl: float
+    compensated: bool
+    ref: np.ndarray
+
+
+@dataclass(frozen=True)
+class StreamOutput:
+    """A filter's outputs over N steps: est (N, Kmax, 3) NaN-padded with n_est (N,),
+    est_cov (N, 3, 3), kl (N,), compensated (N,), ref (N, 3)."""
+
+    est: np.ndarray
+    n_est: np.ndarray
+    est_cov: np.ndarray
+    kl: np.ndarray
+    compensated: np.ndarray
+    ref: np.ndarray
+
+
+@dataclass(frozen=True)
+class Trace(StreamOutput):
+    """StreamOutput plus `seconds`, the filter's own time over the stream."""
+
+    seconds: float = 0.0
+
+    @property
+    def first(self) -> np.ndarray:
+        """The heaviest estimate per step (N, 3), NaN where none was extracted."""
+        return self.est[:, 0, :]
+
+
+class Filter(Protocol):
+    """What run_filter, the closed loop, the config and the registry rely on."""
+
+    Params: ClassVar[type]
+    CHECKS: ClassVar[tuple]
+
+    @classmethod
+    def build(cls, params: Any, model: LinearModel) -> "Filter": ...
+
+    def init(
+        self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
+    ) -> Any: ...
+
+    def step(self, state: Any, u: np.ndarray | None, Z: np.ndarray) -> tuple[Any, StepOutput]: ...
+
+    def run(
+        self,
+        u: np.ndarray,
+        meas: Measurements,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> StreamOutput: ...
+
+
+class FilterBase:
+    """The protocol's defaults: no cross-field checks, and `run` stepping from Python."""
+
+    CHECKS: ClassVar[tuple[tuple[str, str, Callable[[Any], bool]], ...]] = ()
+
+    def run(
+        self,
+        u: np.ndarray,
+        meas: Measurements,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> StreamOutput:
+        """Step through the stream: u (N, 3) the control of every step (ignored where the
+        F/T sample was lost), meas its observations."""
+        state = self.init(m0, P0, rng)  # type: ignore[attr-defined]
+        outs = []
+        for k in range(meas.available.shape[0]):
+            uk = u[k] if meas.available[k] else None
+            state, out = self.step(state, uk, meas.observations(k))  # type: ignore[attr-defined]
+            outs.append(out)
+        return collect(outs)
+
+
+def check_stream(meas: Measurements) -> None:
+    """Refuse a malformed stream with a message naming what is wrong (ValueError)."""
+    n = meas.available.shape[0]
+    shapes = {
+        "force": (meas.force, (n, 3)),
+        "torque": (meas.torque, (n, 3)),
+        "n_obs": (meas.n_obs, (n,)),
+        "detected": (meas.detected, (n,)),
+    }
+    for name, (arr, shape) in shapes.items():
+        if arr.shape != shape:
+            raise ValueError(f"measurements.{name} has shape {arr.shape}, expected {shape}")
+    if meas.obs.ndim != 3 or meas.obs.shape[0] != n or meas.obs.shape[2] != 3:
+        raise ValueError(f"measurements.obs has shape {meas.obs.shape}, expected ({n}, M, 3)")
+    bad = ~np.isfinite(meas.force[meas.available]).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(meas.available)[bad][0])
+        raise ValueError(f"measurements.force is not finite at available step {k + 1}")
+    if (meas.n_obs < 0).any() or (meas.n_obs > meas.obs.shape[1]).any():
+        raise ValueError("measurements.n_obs out of range of measurements.obs")
+    real = np.arange(meas.obs.shape[1])[None, :] < meas.n_obs[:, None]  # (n, M): not padding
+    bad = real & ~np.isfinite(meas.obs).all(axis=2)
+    if bad.any():
+        k = int(np.flatnonzero(bad.any(axis=1))[0]) + 1
+        raise ValueError(f"measurements.obs is not finite at step {k}")
+
+
+def run_filter(
+    filt: Filter,
+    model: LinearModel,
+    meas: Measurements,
+    m0: np.ndarray,
+    P0: np.ndarray,
+    rng: np.random.Generator | None = None,
+) -> Trace:
+    """Drive `filt` over the stream (its `run`); time only the filter's own work."""
+    check_stream(meas)
+    u = control_input(meas.force, model.mass)
+    t0 = time.perf_counter()
+    out = filt.run(u, meas, m0, P0, rng)
+    seconds = time.perf_counter() - t0
+    kmax = max(1, int(out.n_est.max(initial=0)))
+    return Trace(
+        out.est[:, :kmax], out.n_est, out.est_cov, out.kl, out.compensated, out.ref, seconds
+    )
+
+
+def collect(outs: list[StepOutput], seconds: float = 0.0) -> Trace:
+    """Stack per-step outputs into a Trace."""
+    n = len(outs)
+    kmax = max(1, max((o.est.shape[0] for o in outs), default=1))
+    est = np.full((n, kmax, 3), np.nan)
+    for k, o in enumerate(outs):
+        est[k, : o.est.shape[0]] = o.est
+    return Trace(
+        est=est,
+        n_est=np.array([o.est.shape[0] for o in outs]),
+        est_cov=np.array([o.est_cov for o in outs]),
+        kl=np.array([o.kl for o in outs]),
+        compensated=np.array([o.compensated for o in outs]),
+        ref=np.array([o.ref for o in outs]),
+        seconds=seconds,
+    )

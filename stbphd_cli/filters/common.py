@@ -1,0 +1,146 @@
+"""What the filters share, written once: parameter groups (with their ranges), the prior,
+birth and missing-data covariances, the clutter intensity, the chi-square gate and the
+Mahalanobis distance it is measured in. Each filter's Params is a combination of these
+groups (dataclass inheritance) plus its own fields.
+
+Missing data (Algorithm 1, line 12), shared by every filter: a lost F/T step holds the last
+received control and adds Q_miss = sigma_miss^2 B B^T to the predicted covariance
+(docs/method.md §5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List
+
+import numpy as np
+
+from stbphd_cli.fields import param
+from stbphd_cli.filters.model import LinearModel
+from stbphd_cli.units import from_cm
+
+LOG_TINY = -700.0  # log of an intensity of 0 (exp underflows to 0, logs stay finite)
+
+
+@dataclass
+class MotionParams:
+    accel_std: float = param(0.01, ge=0, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q")
+    missing_accel_std: float = param(
+        0.05, ge=0, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"
+    )
+
+
+@dataclass
+class PriorParams:
+    init_pos_std_cm: float = param(0.5, gt=0, unit="cm", doc="prior std of the CoG at grasp")
+    init_vel_std_cm_s: float = param(0.5, gt=0, unit="cm/s", doc="prior std of its velocity")
+
+
+@dataclass
+class DetectionParams:
+    p_survival: float = param(1.0, gt=0, le=1)
+    p_detect: float = param(0.98, gt=0, le=1)
+    clutter_rate: float = param(0.0, ge=0, doc="mean false observations per step")
+    workspace_cm: List[float] = param(
+        [0.0, 50.0, 0.0, 50.0, 0.0, 50.0],
+        length=6,
+        unit="cm",
+        rule=lambda v: all(v[2 * i] < v[2 * i + 1] for i in range(3)),
+        allowed="[x0, x1, y0, y1, z0, z1] with x0 < x1 etc.",
+        doc="clutter region (from sensor)",
+    )
+
+
+@dataclass
+class BirthParams:
+    birth_weight: float = param(1e-3, ge=0, doc="re-acquisition birth weight; 0 disables birth")
+    birth_pos_std_cm: float = param(5.0, gt=0, unit="cm")
+    birth_vel_std_cm_s: float = param(5.0, gt=0, unit="cm/s")
+
+
+@dataclass
+class MixtureParams:
+    prune_threshold: float = param(1e-5, ge=0, lt=1)
+    merge_threshold: float = param(4.0, ge=0, doc="Mahalanobis distance^2 for merging")
+    max_components: int = param(30, ge=1)
+    extract_threshold: float = param(
+        0.5, ge=0, lt=1, doc="a component with w > this is a CoG estimate"
+    )
+
+
+@dataclass
+class RfsParams(MixtureParams, BirthParams, DetectionParams, PriorParams, MotionParams):
+    """The parameters every random-finite-set filter here shares (GM-PHD's set)."""
+
+
+@dataclass
+class SingleParams(PriorParams, MotionParams):
+    """The parameters of the single-Gaussian filters (kf, ukf, starting_point)."""
+
+
+def gate_field(default: float):
+    """`gate_prob`: the chi-square probability of the gate that picks observations."""
+    return param(default, gt=0, lt=1, doc="chi-square gate probability")
+
+
+def track_prune_field(default: float = 1e-4):
+    """`track_prune`: tracks (Bernoullis) with existence below this are dropped."""
+    return param(default, ge=0, lt=1)
+
+
+def diag_cov(pos_std: float, vel_std: float) -> np.ndarray:
+    """diag(pos_std^2 I3, vel_std^2 I3) (6, 6)."""
+    return np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
+
+
+def prior_cov(p: PriorParams) -> np.ndarray:
+    """P0 (6, 6) from init_pos_std_cm / init_vel_std_cm_s."""
+    return diag_cov(from_cm(float(p.init_pos_std_cm)), from_cm(float(p.init_vel_std_cm_s)))
+
+
+def birth_cov(p: BirthParams) -> np.ndarray:
+    """P_b (6, 6) of the re-acquisition birth from birth_pos_std_cm / birth_vel_std_cm_s."""
+    return diag_cov(from_cm(p.birth_pos_std_cm), from_cm(p.birth_vel_std_cm_s))
+
+
+def missing_cov(model: LinearModel, p: MotionParams) -> np.ndarray:
+    """Q_miss = sigma_miss^2 B B^T (6, 6): what a lost step adds to the predicted covariance."""
+    return model.accel_cov(float(p.missing_accel_std))
+
+
+def clutter_intensity(p: DetectionParams) -> float:
+    """kappa = clutter_rate / V: Poisson clutter uniform over the workspace box (per m^3)."""
+    ws = from_cm(np.asarray(p.workspace_cm, dtype=float).reshape(3, 2))
+    return float(p.clutter_rate) / float(np.prod(ws[:, 1] - ws[:, 0]))
+
+
+def gate_threshold(prob: float, dim: int = 3) -> float:
+    """The squared Mahalanobis distance inside which an observation of dimension `dim` falls
+    with probability `prob`: the chi-square quantile chi2_dim^-1(prob)."""
+    from scipy.stats import chi2  # scipy.stats is slow to import; only filters that gate need it
+
+    return float(chi2.ppf(float(prob), df=dim))
+
+
+def mahalanobis2(Y: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """y^T S^-1 y for every row y of Y (M, d) under one covariance S (d, d): (M,)."""
+    return np.einsum("md,md->m", Y, np.linalg.solve(S, Y.T).T)
+
+
+def nearest_in_gate(
+    Z: np.ndarray, z_pred: np.ndarray, S: np.ndarray, gate: float
+) -> np.ndarray | None:
+    """The observation of Z (M, 3) nearest to z_pred in Mahalanobis distance under S, if its
+    squared distance is within `gate`; else None."""
+    if Z.shape[0] == 0:
+        return None
+    d2 = mahalanobis2(Z - z_pred, S)
+    i = int(np.argmin(d2))
+    return Z[i] if d2[i] <= gate else None
+
+
+def needs_birth(birth_weight: float, total: float, extract: float) -> bool:
+    """Re-acquisition birth (docs/method.md §5): the cut is present throughout, so birth
+    only re-acquires a lost track -- added while the total weight / existence / mass is
+    below the extraction threshold, at the last belief."""
+    return birth_weight > 0 and total < extract

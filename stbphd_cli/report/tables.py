@@ -1,0 +1,255 @@
+"""The report's tables: runs (Parquet + .hydra/config.yaml) -> one summary frame -> per-table
+aggregation (mean, 95 % t-interval, N) -> the paper's values from data/paper_tables.csv
+beside ours. Reads only Parquet files and package data.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from stbphd_cli.io import read_metadata
+
+log = logging.getLogger("stbphd")
+PAPER_CSV = "paper_tables.csv"  # package data of stbphd_cli.data (the top-level data/ folder)
+NOT_IN_PAPER = "— (not in the paper)"
+
+METRICS = {  # column -> label
+    "ospa_pct": "OSPA (%)",
+    "atcd_pct": "ATCD (%)",
+    "mean_error_cm": "d̄ (cm)",
+    "comp_time_s": "Comp. Time (s)",
+    "tc_time_s": "TC Time (s)",
+    "success": "Success rate",
+}
+TRACKING = ["ospa_pct", "atcd_pct", "mean_error_cm", "comp_time_s"]
+GRASPING = ["tc_time_s", "success"]
+# Paper's method names -> our registry names (docs/method.md §7).
+TABLE4_ROWS = [
+    ("MGSTM-LMB", "lmb"),
+    ("TPMBM Filter", "tpmbm"),
+    ("PHD-HA", "phd_ha"),
+    ("DOA-AVS", "smc_phd"),
+    ("STB-PHD", "stb_phd"),
+    ("Starting Point", "starting_point"),
+    ("GM-PHD (ours)", "gm_phd"),
+    ("KF (ours)", "kf"),
+    ("UKF (ours)", "ukf"),
+]
+TABLE3_ROWS = [
+    (f"Track ({i + 1})", f"sim_v{v}")
+    for i, v in enumerate(("020", "025", "030", "035", "040", "045"))
+]
+
+
+@dataclass(frozen=True)
+class Run:
+    path: Path
+    config_hash: str
+    mtime: float
+
+
+def discover(paths: list[Path]) -> list[Run]:
+    """Every complete run under `paths` (a run: a .hydra/config.yaml beside both Parquet
+    files written for that config); incomplete ones are skipped with a warning; re-runs of
+    the same config keep the newest."""
+    found: dict[str, Run] = {}
+    for root in paths:
+        for cfg in sorted(Path(root).rglob(".hydra/config.yaml")):
+            d = cfg.parent.parent
+            if d.parts and "report" in d.parts[-1:]:
+                continue
+            try:
+                hashes = {
+                    read_metadata(d / n).get("stbphd.config_hash")
+                    for n in ("trials.parquet", "summary.parquet")
+                }
+            except Exception as e:
+                log.warning("skipping incomplete run %s: %s", d, " ".join(str(e).split())[:120])
+                continue
+            if len(hashes) != 1 or None in hashes:
+                log.warning(
+                    "skipping incomplete run %s: its Parquet files are from different configs", d
+                )
+                continue
+            run = Run(d, hashes.pop(), (d / "summary.parquet").stat().st_mtime)
+            if run.config_hash not in found or found[run.config_hash].mtime < run.mtime:
+                found[run.config_hash] = run
+    return sorted(found.values(), key=lambda r: str(r.path))
+
+
+def load_summaries(runs: list[Run]) -> pd.DataFrame:
+    frames = []
+    for r in runs:
+        df = pd.read_parquet(r.path / "summary.parquet")
+        df["run_dir"] = str(r.path)
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def mean_ci(values: np.ndarray) -> tuple[float, float, int]:
+    """Mean, half-width of the 95 % Student-t interval, N (finite values only)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = v.size
+    if n == 0:
+        return float("nan"), float("nan"), 0
+    if n == 1:
+        return float(v[0]), float("nan"), 1
+    return float(v.mean()), float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / np.sqrt(n)), n
+
+
+def paper_table() -> pd.DataFrame:
+    """The paper's values with their sources (data/paper_tables.csv), found through
+    importlib.resources so that an installed wheel has them too."""
+    from importlib.resources import files
+
+    with files("stbphd_cli.data").joinpath(PAPER_CSV).open("r") as f:
+        return pd.read_csv(f)
+
+
+def paper_values(table: str) -> dict[tuple[str, str], float]:
+    p = paper_table()
+    p = p[p["table"] == table]
+    return {(r.row, r.metric): float(r.value) for r in p.itertuples()}
+
+
+def fmt(mean: float, ci: float, n: int, digits: int = 3) -> str:
+    if n == 0:
+        return "n/a: no runs"
+    if not np.isfinite(ci):
+        return f"{mean:.{digits}g} (N=1, no interval)"
+    return f"{mean:.{digits}g} ± {ci:.2g} (N={n})"
+
+
+def build_table(
+    rows: list[tuple[str, pd.DataFrame]],
+    metrics: list[str],
+    paper: dict,
+    missing: dict[str, str] | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Markdown-ready and numeric tables: for each row label and metric, the paper's value
+    beside ours. `missing` gives a reason per metric we cannot compute."""
+    missing = missing or {}
+    md, num = [], []
+    for label, df in rows:
+        m_row, n_row = {"row": label}, {"row": label}
+        for metric in metrics:
+            pv = paper.get((label, metric))
+            m_row[f"{METRICS.get(metric, metric)} paper"] = (
+                NOT_IN_PAPER if pv is None else f"{pv:g}"
+            )
+            n_row[f"{metric}_paper"] = np.nan if pv is None else pv
+            if metric in missing:
+                m_row[f"{METRICS.get(metric, metric)} ours"] = missing[metric]
+                mean, ci, n = np.nan, np.nan, 0
+            elif df.empty or metric not in df:
+                m_row[f"{METRICS.get(metric, metric)} ours"] = "n/a: no runs for this row"
+                mean, ci, n = np.nan, np.nan, 0
+            else:
+                mean, ci, n = mean_ci(df[metric].to_numpy())
+                m_row[f"{METRICS.get(metric, metric)} ours"] = (
+                    fmt(mean, ci, n) if n else "n/a: not available (no ground truth)"
+                )
+            n_row.update({f"{metric}_mean": mean, f"{metric}_ci95": ci, f"{metric}_n": n})
+        md.append(m_row)
+        num.append(n_row)
+    return pd.DataFrame(md), pd.DataFrame(num)
+
+
+def select(df: pd.DataFrame, tag: str, **eq) -> pd.DataFrame:
+    if df.empty:
+        return df
+    out = df[df["tag"] == tag]
+    for k, v in eq.items():
+        out = out[np.isclose(out[k], v)] if isinstance(v, float) else out[out[k] == v]
+    return out
+
+
+def tracking_and_grasping(rows: list[tuple[str, pd.DataFrame]], paper: dict):
+    """Tracking metrics from the open-loop runs (controller none: every method on the same
+    trajectories); TC Time and success from the runs with posture correction (TC Time over
+    the successful grasps)."""
+
+    def loop(d: pd.DataFrame, c: str) -> pd.DataFrame:
+        return d[d["controller"] == c] if not d.empty and "controller" in d else d.iloc[0:0]
+
+    md1, num1 = build_table([(lb, loop(d, "none")) for lb, d in rows], TRACKING, paper)
+    ok = [(lb, loop(d, "posture")) for lb, d in rows]
+    ok = [
+        (
+            lb,
+            d.assign(
+                tc_time_s=d["tc_time_s"].where(d["success"]), success=d["success"].astype(float)
+            ),
+        )
+        if not d.empty
+        else (lb, d)
+        for lb, d in ok
+    ]
+    md2, num2 = build_table(ok, GRASPING, paper)
+    return (
+        pd.concat([md1, md2.drop(columns="row")], axis=1),
+        pd.concat([num1, num2.drop(columns="row")], axis=1),
+    )
+
+
+def table4(df: pd.DataFrame):
+    rows = [(label, select(df, "table4", filter=name)) for label, name in TABLE4_ROWS]
+    return tracking_and_grasping(rows, paper_values("table4"))
+
+
+def table5(df: pd.DataFrame):
+    rows = [(f"gamma={g:g}", select(df, "table5", gamma=float(g))) for g in (0, 0.3, 0.5, 0.7, 1)]
+    return build_table(rows, TRACKING, paper_values("table5"))
+
+
+def table7(df: pd.DataFrame):
+    rows = [
+        (f"mass={m} loss={lo}", select(df, "table7", mass=float(m), loss=float(lo)))
+        for m in ("5.25", "5.42", "5.74")
+        for lo in ("0.05", "0.10", "0.15")
+    ]
+    return tracking_and_grasping(rows, paper_values("table7"))
+
+
+def table3(df: pd.DataFrame):
+    metrics = [f"{w}_{a}" for w in ("initial", "end") for a in "xyz"]
+    renamed = (
+        df.rename(
+            columns={f"true_start_{a}_cm": f"initial_{a}" for a in "xyz"}
+            | {f"true_end_{a}_cm": f"end_{a}" for a in "xyz"}
+        )
+        if not df.empty
+        else df
+    )
+    rows = [(label, select(renamed, "table3", meat=name)) for label, name in TABLE3_ROWS]
+    return build_table(rows, metrics + ["mean_error_cm"], paper_values("table3"))
+
+
+def recordings_table(rec: pd.DataFrame) -> pd.DataFrame:
+    """One row per recorded run: the metrics that need no truth, and the truth-based ones or
+    why they are missing."""
+    rows = []
+    for r in rec.itertuples():
+        row = {
+            "recording": r.source,
+            "filter": r.filter,
+            "loss fraction": f"{r.loss_fraction:.3f}",
+            "Comp. Time (s)": f"{r.comp_time_s:.4g}",
+        }
+        for metric in ("ospa_pct", "atcd_pct", "mean_error_cm"):
+            v = getattr(r, metric)
+            row[METRICS[metric]] = (
+                f"{v:.3g}" if np.isfinite(v) else "n/a: the recording has no ground truth"
+            )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+TABLES = {"table3": table3, "table4": table4, "table5": table5, "table7": table7}

@@ -1,0 +1,150 @@
+"""The package's shape stays true: no import cycles (function-level imports count), and no
+module imports from a higher layer. Parsed from the sources (ast), not from what Python
+happens to have imported.
+
+Layers (docs/architecture in README "Where things live"), data flowing one way
+config -> sim -> streams -> filters -> scoring -> Parquet -> report:
+- base: units, fields, registry, streams, io, cache, the package root: import no other layer
+  (streams may import units; io and cache may import the package root and io);
+- filters/*: base (not io or cache) and filters/* only -- never the simulator;
+- sim/* and dynamics/*: base and each other (dynamics uses sim.meat, sim.gripper), never
+  filters, scoring, recordings or report;
+- scoring/*, recordings/*: base and their own package;
+- report/*: io, units and report/* only (it reads Parquet files and package data);
+- plugins: registry and the plugin modules; everything else (config, trial, run, sweep, cli,
+  crosscheck) sits on top.
+"""
+
+import ast
+import pathlib
+import re
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PKG = ROOT / "stbphd_cli"
+
+
+def module_name(p: pathlib.Path) -> str:
+    name = ".".join(p.relative_to(ROOT).with_suffix("").parts)
+    return name[: -len(".__init__")] if name.endswith(".__init__") else name
+
+
+MODULES = {module_name(p): p for p in PKG.rglob("*.py")}
+
+
+def imports(name: str) -> set[str]:
+    p = MODULES[name]
+    pkg = name if p.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(ast.parse(p.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                base = ".".join(parts + ([base] if base else []))
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names}
+    return {m for m in out if m in MODULES and m != name}
+
+
+GRAPH = {n: imports(n) for n in MODULES}
+BASE = {
+    "stbphd_cli",
+    "stbphd_cli.units",
+    "stbphd_cli.fields",
+    "stbphd_cli.registry",
+    "stbphd_cli.streams",
+    "stbphd_cli.io",
+    "stbphd_cli.cache",
+}
+TOP = {
+    "stbphd_cli.config",
+    "stbphd_cli.trial",
+    "stbphd_cli.run",
+    "stbphd_cli.sweep",
+    "stbphd_cli.cli",
+    "stbphd_cli.__main__",
+    "stbphd_cli.crosscheck",
+    "stbphd_cli.plugins",
+}
+
+
+def allowed(name: str) -> set[str] | None:
+    """The modules `name` may import (None: anything, a top-level module)."""
+    sub = lambda prefix: {m for m in MODULES if m.startswith(prefix)}  # noqa: E731
+    if name in BASE:
+        return {"stbphd_cli", "stbphd_cli.units", "stbphd_cli.io"}
+    if name.startswith("stbphd_cli.filters"):
+        return BASE - {"stbphd_cli.io", "stbphd_cli.cache"} | sub("stbphd_cli.filters")
+    if name.startswith(("stbphd_cli.sim", "stbphd_cli.dynamics")):
+        return BASE | sub("stbphd_cli.sim") | sub("stbphd_cli.dynamics")
+    for layer in ("scoring", "recordings"):
+        if name.startswith(f"stbphd_cli.{layer}"):
+            return BASE | sub(f"stbphd_cli.{layer}")
+    if name.startswith("stbphd_cli.report"):
+        return {"stbphd_cli.io", "stbphd_cli.units", "stbphd_cli"} | sub("stbphd_cli.report")
+    assert name in TOP, f"{name}: a module outside the documented layers (add it to this test)"
+    return None
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_import_from_a_higher_layer(name):
+    """Catches e.g. a filter importing the simulator, or the report importing a run."""
+    ok = allowed(name)
+    if ok is not None:
+        assert GRAPH[name] <= ok, f"{name} imports {sorted(GRAPH[name] - ok)}"
+
+
+def test_the_registry_imports_no_plugin():
+    assert GRAPH["stbphd_cli.registry"] == set()
+
+
+def test_no_import_cycles():
+    """Tarjan's strongly connected components of the import graph: none larger than one."""
+    index, low, stack, on, cycles, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in GRAPH[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in GRAPH:
+        if v not in index:
+            visit(v)
+    assert cycles == []
+
+
+def test_every_package_ships_in_the_wheel():
+    """pyproject.toml lists every package directory (a forgotten one is missing from the
+    installed wheel, which the editable install does not show)."""
+    text = (ROOT / "pyproject.toml").read_text()
+    listed = set(
+        re.findall(r'"(stbphd_cli(?:\.\w+)*)"', text.split("packages = [", 1)[1].split("]", 1)[0])
+    )
+    have = {module_name(p.parent / "__init__.py") for p in PKG.rglob("__init__.py")}
+    assert have <= listed, sorted(have - listed)
+
+
+def test_run_filter_dispatches_on_the_protocol_not_on_hasattr():
+    src = (PKG / "filters" / "__init__.py").read_text()
+    assert "hasattr(" not in src
