@@ -10,8 +10,10 @@ defaults:
   - filter: stb_phd
   - dropout: bernoulli
   - sensor: ft_camera
+  - world: ideal
   - source: simulator
   - controller: none
+  - reading: null      # STB-PHD's readings of Algorithm 1 (conf/reading/; filter=stb_phd only)
   - experiment: null
 
 loss: 0.05        # F/T data-loss rate, in [0, 1)

@@ -1,7 +1,9 @@
-"""Benchmark: STB-PHD predict+update time per step and the wall time of one default trial.
+"""Benchmark: STB-PHD time per step (the compiled stream loop run_filter uses, and the
+Python `step` the closed loop uses) and the wall time of one default trial, for every
+reading of Algorithm 1 (conf/reading/) in the ideal and the paper world.
 
-Targets (issue 2): <= 50 us per step, <= 50 ms per 100-step trial with metrics (interpreter
-start and config composition excluded). Prints medians of several repeats.
+Targets (issues 2 and 14): <= 50 us per step for any reading, <= 50 ms per 100-step trial
+with metrics (interpreter start and config composition excluded). Medians of --repeats.
 
     .venv/bin/python scripts/bench_filter.py [--repeats 7] [HYDRA OVERRIDES...]
 """
@@ -19,9 +21,44 @@ from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
 from stbphd_cli.filters import run_filter
 from stbphd_cli.run import warm_up
+from stbphd_cli.sim import world as worlds
 from stbphd_cli.sim.scenario import simulate, trial_rngs
 from stbphd_cli.sim.sensors import sense
-from stbphd_cli.trial import build_filter, prior, run_trial
+from stbphd_cli.streams import control_input
+from stbphd_cli.trial import build_filter, known_start, prior, resolve, run_trial
+
+READINGS = ("default", "kinematic", "known", "likelihood", "both", "reweight")
+
+
+def measure(overrides: list[str], repeats: int) -> tuple[float, float, float]:
+    """Median us per step (stream loop, Python step) and ms per whole trial."""
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        spec = resolve(compose("config", overrides=overrides))
+    rngs = trial_rngs(0, 0)
+    truth = simulate(spec, rngs)
+    n = truth.force.shape[0]
+    draws = (
+        None
+        if worlds.is_ideal(spec.world)
+        else worlds.draw_world(spec.world, n, spec.tau, rngs["world"])
+    )
+    meas = sense(truth, spec.sensor, spec.dropout, rngs, spec.world, draws, spec.tau)
+    filt, model = build_filter(spec, truth.mass, known_start(spec))
+    m0, P0 = prior(spec, truth, rngs["filter"])
+    warm_up(spec)  # loads the compiled kernels
+    u = control_input(meas.force, model.mass)
+    stream, stepped, trial = [], [], []
+    for r in range(repeats):
+        stream.append(run_filter(filt, model, meas, m0, P0).seconds / n * 1e6)
+        s = filt.init(m0, P0)
+        t0 = time.perf_counter()
+        for k in range(n):
+            s, _ = filt.step(s, u[k] if meas.available[k] else None, meas.observations(k))
+        stepped.append((time.perf_counter() - t0) / n * 1e6)
+        t0 = time.perf_counter()
+        run_trial(spec, r)
+        trial.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(stream), statistics.median(stepped), statistics.median(trial)
 
 
 def main() -> None:
@@ -30,31 +67,16 @@ def main() -> None:
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args()
     register_configs()
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("config", overrides=args.overrides)
-    rngs = trial_rngs(0, 0)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
-    n = meas.available.size
-    warm_up(cfg)  # loads the compiled kernels
-    step_us, trial_ms = [], []
-    for r in range(args.repeats):
-        trace = run_filter(filt, model, meas, m0, P0)
-        step_us.append(trace.seconds / n * 1e6)
-        t0 = time.perf_counter()
-        run_trial(cfg, r)
-        trial_ms.append((time.perf_counter() - t0) * 1e3)
-    print(f"filter={cfg.filter.name} steps={n} repeats={args.repeats}")
-    print(
-        f"predict+update per step: median {statistics.median(step_us):.1f} us "
-        f"(min {min(step_us):.1f}, max {max(step_us):.1f})   target <= 50 us"
-    )
-    print(
-        f"full trial with metrics: median {statistics.median(trial_ms):.1f} ms "
-        f"(min {min(trial_ms):.1f}, max {max(trial_ms):.1f})   target <= 50 ms"
-    )
+    print("| world | reading | stream loop us/step | Python step us/step | trial ms |")
+    print("|---|---|---|---|---|")
+    worst = 0.0
+    for world in ("ideal", "paper"):
+        for reading in READINGS:
+            ov = ["filter=stb_phd", f"world={world}", f"reading={reading}", *args.overrides]
+            a, b, c = measure(ov, args.repeats)
+            worst = max(worst, a, b)
+            print(f"| {world} | {reading} | {a:.1f} | {b:.1f} | {c:.1f} |", flush=True)
+    print(f"worst per-step median {worst:.1f} us (target <= 50 us); trial target <= 50 ms")
 
 
 if __name__ == "__main__":

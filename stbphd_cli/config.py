@@ -26,6 +26,7 @@ from stbphd_cli.sim.dropout import DropoutParams
 from stbphd_cli.sim.gripper import GripperParams
 from stbphd_cli.sim.meat import MeatParams
 from stbphd_cli.sim.sensors import SensorParams
+from stbphd_cli.sim.world import WorldParams, is_ideal
 
 
 @dataclass
@@ -41,6 +42,7 @@ class RunSchema:
     dynamics: Any = None
     filter: Any = None
     dropout: DropoutParams = field(default_factory=DropoutParams)
+    world: WorldParams = field(default_factory=WorldParams)
     sensor: SensorParams = field(default_factory=SensorParams)
     gripper: GripperParams = field(default_factory=GripperParams)
     metrics: MetricsParams = field(default_factory=MetricsParams)
@@ -121,6 +123,11 @@ def validate(cfg: DictConfig) -> list[str]:
         for name, allowed, rule in rules:  # cross-field rules of a plugin
             if not rule(node):
                 errors.append(f"{prefix}{name}={_fmt(_plain(node[name]))}: must be {allowed}")
+    if cfg.source.name == "recording" and not is_ideal(resolve_section(cfg, "world")):
+        errors.append(
+            f"world={cfg.world.name}: a recording is its own world; the world knobs "
+            "apply to the simulator (use world=ideal with source=recording)"
+        )
     if cfg.source.name == "recording" and not cfg.recording.path:
         errors.append("recording.path=None: must name a recording file (CSV, Parquet or ROS 2 bag)")
     if cfg.dynamics.get("mode") == "reduced" and cfg.controller.name != "none":

@@ -27,6 +27,8 @@ from stbphd_cli.trial import TrialSpec, resolve, run_trial
 
 log = logging.getLogger("stbphd")
 
+# STB-PHD's readings of Algorithm 1 (filters/stb_phd.py): key columns of every row.
+READINGS = ("reference", "reference_init", "compensation", "reweight")
 # Wall-clock columns: the only ones that differ between two runs of the same command.
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
 SHOWN = (
@@ -48,7 +50,8 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
     """The key columns of a trial's rows: what the run used, read from the resolved group
     configs (never from a shorthand a group-level override can bypass). loss: the dropout
     scenario's stationary loss rate (0 for `none`); gamma: the filter's own (NaN for a filter
-    without one); mass: the cut's mass (the override, the preset, or rho0 * volume)."""
+    without one); mass: the cut's mass (the override, the preset, or rho0 * volume); world
+    and the filter's prediction; STB-PHD's readings of Algorithm 1 ("" for other filters)."""
     fc = cfg.filter
     return {
         "filter": fc.name,
@@ -65,6 +68,9 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
         "seed": int(cfg.seed),
         "trial": trial,
         "tag": cfg.tag or "",
+        "world": cfg.world.name,
+        "prediction": str(fc.get("prediction", "force")),
+        **{k: str(fc.get(k, "")) for k in READINGS},
     }
 
 

@@ -19,8 +19,11 @@ class Truth:
     """The true grasp over N steps: t (N+1,); cog, vel (N+1, 3); force, torque (N, 3) the
     claw wrench applied over step k -> k+1 (force on the cut, torque about the grasp
     centre); grip, grip_vel (N+1, 3) the grasp centre's position and velocity; the cut's
-    mass (kg), volume (m^3) and claw contact points claws (n, 3) at grasp. A recording's
-    Truth is NaN where it has none."""
+    mass (kg), volume (m^3) and claw contact points claws (n, 3) at grasp; the cut's
+    geometric centroid (N+1, 3) (what a camera sees); and, on the simulator's fine grid of
+    `substeps` samples per step, the claw force force_fine (N substeps, 3) and the gripper's
+    acceleration grip_acc_fine (N substeps, 3), from which the F/T sensor's reading is made.
+    A recording's Truth is NaN where it has none (and None for the fine series)."""
 
     t: np.ndarray
     cog: np.ndarray
@@ -32,6 +35,10 @@ class Truth:
     mass: float
     volume: float
     claws: np.ndarray
+    centroid: np.ndarray | None = None
+    force_fine: np.ndarray | None = None
+    grip_acc_fine: np.ndarray | None = None
+    substeps: int = 1
 
 
 @dataclass(frozen=True)

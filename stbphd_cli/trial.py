@@ -24,8 +24,10 @@ from stbphd_cli.registry import CONTROLLERS, FILTERS
 from stbphd_cli.scoring import grasp, metrics
 from stbphd_cli.scoring.grasp import GraspParams
 from stbphd_cli.scoring.metrics import MetricsParams
+from stbphd_cli.sim import world as worlds
 from stbphd_cli.sim.closed_loop import run_closed_loop
 from stbphd_cli.sim.controller import ControllerParams
+from stbphd_cli.sim.gripper import build_plan
 from stbphd_cli.sim.meat import build_meat, mass_and_volume
 from stbphd_cli.sim.scenario import SimSpec, simulate, trial_rngs
 from stbphd_cli.sim.sensors import obs_covariance, sense
@@ -40,6 +42,7 @@ SECTIONS = (
     "dynamics",
     "sensor",
     "dropout",
+    "world",
     "filter",
     "controller",
     "grasp",
@@ -51,9 +54,9 @@ SECTIONS = (
 
 @dataclass(frozen=True)
 class TrialSpec(SimSpec):
-    """The resolved config of a job: the simulator's sections (SimSpec) plus the filter's
-    Params, the controller, the grasp and metric settings, the source, the recording and
-    the seed. Same attribute names as the composed config."""
+    """The resolved config of a job: the simulator's sections (SimSpec, with the world) plus
+    the filter's Params, the controller, the grasp and metric settings, the source, the
+    recording and the seed. Same attribute names as the composed config."""
 
     filter: Any
     controller: ControllerParams
@@ -76,16 +79,39 @@ def resolve(cfg: DictConfig | TrialSpec) -> TrialSpec:
     )
 
 
-def build_filter(spec: DictConfig | TrialSpec, mass: float) -> tuple[Any, LinearModel]:
-    """The registered filter named by spec.filter, on the shared CoG model for `mass`."""
+def plan_accel_scale(spec: TrialSpec) -> float:
+    """The lift plan's peak acceleration |a_p| (m/s^2): the default white-acceleration std
+    of a kinematic model -- the motion a generic tracker is told to expect, not tuned."""
+    lift = from_cm(float(spec.meat.initial_speed_cm_s))
+    plan = build_plan(spec.gripper, np.zeros(3), lift, float(spec.T), float(spec.tau))
+    return float(np.linalg.norm(plan.a, axis=1).max())
+
+
+def known_start(spec: TrialSpec) -> np.ndarray:
+    """The initial state the task gives (6,): Table 3's initial CoG and Table 1's lift speed."""
+    speed = from_cm(float(spec.meat.initial_speed_cm_s))
+    return np.concatenate([from_cm(spec.meat.initial_cog_cm), [0.0, 0.0, speed]])
+
+
+def build_filter(
+    spec: DictConfig | TrialSpec, mass: float, x0_known: np.ndarray | None = None
+) -> tuple[Any, LinearModel]:
+    """The registered filter named by spec.filter, on the shared CoG model for `mass` (the
+    mass the filter is given), force-driven or kinematic as the filter's `prediction` says."""
     spec = resolve(spec)
     fc = spec.filter
+    kin = None
+    if getattr(fc, "prediction", "force") == "kinematic":
+        kin = fc.kinematic_accel_std
+        kin = plan_accel_scale(spec) if kin is None else float(kin)
     model = cog_model(
         float(spec.tau),
         mass,
         float(spec.sensor.force_std),
         float(getattr(fc, "accel_std", 0.0)),
         obs_covariance(spec.sensor),
+        kinematic_accel_std=kin,
+        x0_known=x0_known,
     )
     return FILTERS.get(fc.name).build(fc, model), model
 
@@ -127,6 +153,7 @@ def recorded_scenario(spec: TrialSpec, rngs) -> tuple[Truth, Measurements, np.nd
         meat.mass,
         meat.volume,
         meat.claws,
+        nan.copy(),
     )
     return truth, rec.meas, rec.prior
 
@@ -138,31 +165,42 @@ def run_trial(
     per-step metrics of trial `trial`."""
     spec = resolve(spec)
     rngs = trial_rngs(spec.seed, trial)
-    filt, model = build_filter(spec, mass_and_volume(spec.meat)[0])
-    n_steps = int(round(float(spec.T) / float(spec.tau)))
+    tau = float(spec.tau)
+    n_steps = int(round(float(spec.T) / tau))
+    mass = mass_and_volume(spec.meat)[0]
     tilts = rates = np.zeros((n_steps, 2))
     if spec.source.name == "recording":
         truth, meas, m0 = recorded_scenario(spec, rngs)
+        filt, model = build_filter(spec, mass, x0_known=m0)
         trace = run_filter(filt, model, meas, m0, prior_cov(spec.filter), rngs["particles"])
         tilts = rates = np.full((meas.available.size, 2), np.nan)
-    elif spec.controller.name != "none":
-        ctrl = CONTROLLERS.get(spec.controller.name).build(spec.controller, float(spec.tau))
-        priors: list = []
-
-        def prior_fn(r, v):
-            priors.append(prior_at(spec, r, v, rngs["filter"]))
-            return priors[-1]
-
-        truth, meas, outs, seconds, tilts, rates = run_closed_loop(
-            spec, rngs, filt, model.mass, ctrl, prior_fn
-        )
-        trace = collect(outs, seconds)
-        m0 = priors[0][0]
     else:
-        truth = simulate(spec, rngs)
-        meas = sense(truth, spec.sensor, spec.dropout, rngs)
-        m0, P0 = prior(spec, truth, rngs["filter"])
-        trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
+        world = spec.world
+        draws = (
+            None
+            if worlds.is_ideal(world)
+            else worlds.draw_world(world, n_steps, tau, rngs["world"])
+        )
+        fmass = mass if draws is None else worlds.filter_mass(world, draws, mass)
+        filt, model = build_filter(spec, fmass, x0_known=known_start(spec))
+        if spec.controller.name != "none":
+            ctrl = CONTROLLERS.get(spec.controller.name).build(spec.controller, tau)
+            priors: list = []
+
+            def prior_fn(r, v):
+                priors.append(prior_at(spec, r, v, rngs["filter"]))
+                return priors[-1]
+
+            truth, meas, outs, seconds, tilts, rates = run_closed_loop(
+                spec, rngs, filt, model.mass, ctrl, prior_fn, draws
+            )
+            trace = collect(outs, seconds)
+            m0 = priors[0][0]
+        else:
+            truth = simulate(spec, rngs)
+            meas = sense(truth, spec.sensor, spec.dropout, rngs, world, draws, tau)
+            m0, P0 = prior(spec, truth, rngs["filter"])
+            trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
     mc = spec.metrics
     summary, per_step = metrics.summarize(
         trace.est,
@@ -215,6 +253,7 @@ def run_trial(
             "comp_time_s": trace.seconds,
             "comp_time_per_step_us": trace.seconds / n * 1e6,
             "mass_kg": truth.mass,
+            "filter_mass_kg": model.mass,
             "volume_m3": truth.volume,
             "steps": n,
             **{

@@ -15,6 +15,7 @@ OPTIONS = [
 EXPERIMENTS = sorted(f.stem for f in (CONF / "experiment").glob("*.yaml"))
 # Options that need another key to be usable on their own.
 NEEDS = {("source", "recording"): ["recording.path=data/recordings/synthetic_grasp.csv"]}
+NEEDS.update({("reading", f.stem): ["filter=stb_phd"] for f in (CONF / "reading").glob("*.yaml")})
 
 
 def test_the_generated_lists_cover_conf():
@@ -32,7 +33,8 @@ def test_every_preset_of_every_group_is_valid(make_cfg, group, option):
     """Every YAML in conf/<group>/ composes and passes the range checks: catches a preset
     that is out of range or misspells a key (OmegaConf refuses unknown keys)."""
     cfg = make_cfg(f"{group}={option}", *NEEDS.get((group, option), []))
-    assert cfg[group].name == option if "name" in cfg[group] else True
+    if group in cfg and "name" in cfg[group]:  # a @package _global_ preset has no node of its own
+        assert cfg[group].name == option
     assert validate(cfg) == []
 
 

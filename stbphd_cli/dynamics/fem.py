@@ -95,6 +95,7 @@ class FemBody:
     solve: object  # x = solve(b) for the backward-Euler system matrix
     m_dof: np.ndarray  # (3N,) the lumped mass of each dof
     KKc: sp.csr_matrix  # K + K_c
+    geo_w: np.ndarray  # (N,) each node's share of the volume: weights of the geometric centroid
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ class FemState:
     u: np.ndarray
     w: np.ndarray
     view: PointMassState
+    centroid: np.ndarray  # (3,) the geometric centroid of the deformed body
 
     @property
     def v(self):
@@ -329,6 +331,8 @@ class Fem:
         m_e = meat.mass / cells.shape[0] * (1.0 + rel)
         mass = np.zeros(X.shape[0])
         np.add.at(mass, cells.ravel(), np.repeat(m_e / 8, 8))
+        geo_w = np.zeros(X.shape[0])  # the same lumping with a uniform density
+        np.add.at(geo_w, cells.ravel(), 1.0 / (8 * cells.shape[0]))
         n_dof = K.shape[0]
         kc = np.zeros(n_dof)
         claw_nodes = []
@@ -348,7 +352,7 @@ class Fem:
         C = (beta * K).tocsr()
         KKc = (K + Kc).tocsr()
         solve = factorize(sp.diags(Mv / tau) + C + tau * KKc) if params.mode == "full" else None
-        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, solve, Mv, KKc)
+        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, solve, Mv, KKc, geo_w)
         red = None
         if params.mode == "reduced":
             if not params.gravity:
@@ -379,15 +383,27 @@ class Fem:
         w = np.zeros_like(u)
         for d in range(3):
             w[b.dofs[d]] = plan.v[0][d]
-        return FemState(u, w, self.view(0, 0.0, u, w, np.zeros(3), np.zeros(3)))
+        return self.full_state(0, 0.0, u, w, np.zeros(3), np.zeros(3))
 
-    def view(self, k, t, u, v, force, torque) -> PointMassState:
+    def full_state(self, k, t, u, v, force, torque) -> FemState:
+        """The state of the full model with its point-mass view: CoG r = sum m_i x_i / M,
+        its velocity, and the geometric centroid sum w_i x_i (w the volume shares)."""
         b = self.body
-        U = u[b.dofs].T
+        pos = b.X + u[b.dofs].T
         V = v[b.dofs].T
         M = b.mass.sum()
-        r = b.mass @ (b.X + U) / M
-        return PointMassState(k, t, r, b.mass @ V / M, force, torque)
+        r = b.mass @ pos / M
+        return FemState(u, v, PointMassState(k, t, r, b.mass @ V / M, force, torque), b.geo_w @ pos)
+
+    def centroid(self, s: FemState, tilt: np.ndarray | None = None) -> np.ndarray:
+        """The deformed body's geometric centroid (the state has the tilt in it already)."""
+        return s.centroid
+
+    def integrate(self, plan: GripperPlan):
+        """The open-loop trajectory (dynamics.step_through: one solve or modal step each)."""
+        from stbphd_cli.dynamics import step_through
+
+        return step_through(self, plan)
 
     def anchors(self, plan: GripperPlan, k: int, tilt) -> np.ndarray:
         """Displacement a (3N,) of the claw anchor points: rigid with the gripper."""
@@ -400,8 +416,10 @@ class Fem:
         return a
 
     def reduced_view(self, k: int, t: float, plan: GripperPlan, rs) -> FemState:
-        cog, vel_rel, force, torque = rd.outputs(self.reduced, rs, plan.p[k] - plan.p[0], plan.p[k])
-        return FemState(rs, None, PointMassState(k, t, cog, plan.v[k] + vel_rel, force, torque))
+        disp = plan.p[k] - plan.p[0]
+        cog, vel_rel, force, torque = rd.outputs(self.reduced, rs, disp, plan.p[k])
+        view = PointMassState(k, t, cog, plan.v[k] + vel_rel, force, torque)
+        return FemState(rs, None, view, rd.centroid(self.reduced, rs, disp))
 
     def step(self, s: FemState, plan: GripperPlan, tilt: np.ndarray | None = None) -> FemState:
         if self.reduced is not None:
@@ -421,7 +439,7 @@ class Fem:
         F = np.array([f_claw[b.dofs[d]].sum() for d in range(3)])
         pos = b.X + u[b.dofs].T
         torque = np.cross(pos - plan.p[s.k + 1], f_claw[b.dofs].T).sum(axis=0)  # at the step's end
-        return FemState(u, v, self.view(s.k + 1, s.t + tau, u, v, F, torque))
+        return self.full_state(s.k + 1, s.t + tau, u, v, F, torque)
 
 
 @dataclass

@@ -18,7 +18,9 @@ from dataclasses import dataclass
 from typing import ClassVar, List
 
 import numpy as np
+from numba import njit
 
+from stbphd_cli.dynamics import Trajectory
 from stbphd_cli.fields import param
 from stbphd_cli.registry import DYNAMICS
 from stbphd_cli.sim.gripper import GripperPlan
@@ -112,6 +114,43 @@ class PointMass:
         s = np.sin(2 * np.pi * self.freq * t + self.phase) - np.sin(self.phase)
         return s @ self.amp
 
+    def disturbance_series(self, n: int) -> np.ndarray:
+        """F_d at the n step times t_j = t_(j-1) + tau (as `step` accumulates them): (n, 3),
+        row j equal to disturbance(t_j) bit for bit (the same operations, row by row)."""
+        t = np.concatenate([[0.0], np.cumsum(np.full(n - 1, self.tau))]) if n else np.zeros(0)
+        s = np.sin(2 * np.pi * self.freq * t[:, None] + self.phase) - np.sin(self.phase)
+        return s @ self.amp
+
+    def centroid(self, s: PointMassState, tilt: np.ndarray | None = None) -> np.ndarray:
+        """The cut's geometric centroid: the CoG minus the density offset, which turns with
+        the gripper (the body is rigid in the gripper frame)."""
+        off = (
+            self.meat.density_offset
+            if tilt is None
+            else tilt_matrix(tilt) @ self.meat.density_offset
+        )
+        return s.r - off
+
+    def integrate(self, plan: GripperPlan) -> Trajectory:
+        """The open-loop trajectory along the whole plan in one compiled loop (what `step`
+        computes step by step, bit for bit; tested)."""
+        n = plan.t.size - 1
+        out = integrate_batch(
+            np.array([self.meat.mass]),
+            np.array([self.k]),
+            np.array([self.c]),
+            self.tau,
+            (plan.a[:-1] - GRAVITY)[None],
+            (plan.p[:-1] + self.hold)[None],
+            plan.v[:-1][None],
+            self.disturbance_series(n)[None],
+            self.meat.cog0[None],
+            plan.v[0][None],
+        )
+        cog, vel, force = (a[0] for a in out)
+        torque = np.cross(cog[:-1] - plan.p[:-1], force)
+        return Trajectory(cog, vel, force, torque, cog - self.meat.density_offset)
+
     def grasp_force(
         self, s: PointMassState, plan: GripperPlan, tilt: np.ndarray | None
     ) -> np.ndarray:
@@ -137,3 +176,40 @@ class PointMass:
         v = s.v + tau * a
         torque = np.cross(s.r - plan.p[s.k], F)
         return PointMassState(s.k + 1, s.t + tau, r, v, F, torque)
+
+
+def integrate_batch(M, k, c, tau, a_mg, p_hold, v_p, D, r0, v0):
+    """B point-mass trajectories at once: M, k, c (B,); a_mg = a_p - g, p_hold = p + h,
+    v_p, D = F_d (B, N, 3) on the steps' grid; r0, v0 (B, 3). Returns cog, vel (B, N+1, 3)
+    and the claw force (B, N, 3) of
+        F = M a_mg + k (p_hold - r) + c (v_p - v) + D,  a = F / M + g,
+        r' = r + tau v + (tau^2 / 2) a,  v' = v + tau a
+    (the module docstring's law, exact for a force held over a step)."""
+    B, n = D.shape[0], D.shape[1]
+    cog, vel, force = np.empty((B, n + 1, 3)), np.empty((B, n + 1, 3)), np.empty((B, n, 3))
+    _integrate(M, k, c, tau, 0.5 * tau**2, a_mg, p_hold, v_p, D, r0, v0, GRAVITY, cog, vel, force)
+    return cog, vel, force
+
+
+@njit(cache=True)
+def _integrate(M, k, c, tau, h2, a_mg, p_hold, v_p, D, r0, v0, g, cog, vel, force):
+    # Every operation in the order PointMass.step writes it, so the two agree bit for bit.
+    for b in range(D.shape[0]):
+        r = r0[b].copy()
+        v = v0[b].copy()
+        cog[b, 0] = r
+        vel[b, 0] = v
+        for j in range(D.shape[1]):
+            for i in range(3):
+                F = (
+                    M[b] * a_mg[b, j, i]
+                    + k[b] * (p_hold[b, j, i] - r[i])
+                    + c[b] * (v_p[b, j, i] - v[i])
+                )
+                F = F + D[b, j, i]
+                a = F / M[b] + g[i]
+                r[i] = r[i] + tau * v[i] + h2 * a
+                v[i] = v[i] + tau * a
+                force[b, j, i] = F
+            cog[b, j + 1] = r
+            vel[b, j + 1] = v

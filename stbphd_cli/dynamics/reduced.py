@@ -48,6 +48,9 @@ class Reduced:
     Phi_claw: np.ndarray  # (3, n_claw_nodes, m)
     S_claw: np.ndarray  # (3, n_claw_nodes, 4)
     cog0: np.ndarray  # (3,) undeformed CoG at grasp
+    cen_q: np.ndarray  # (3, m) geometric-centroid shift per unit q
+    cen_s: np.ndarray  # (3, 4)
+    cen0: np.ndarray  # (3,) undeformed geometric centroid at grasp
 
 
 def load_vectors(body, mass: np.ndarray | None = None) -> np.ndarray:
@@ -138,6 +141,9 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
     cd = body.dofs[:, claw_nodes]
     force_q = np.stack([-(kc[cd[d]] @ Phi[cd[d]]) for d in range(3)])
     force_s = np.stack([-(kc[cd[d]] @ S[cd[d]]) for d in range(3)])
+    w = body.geo_w
+    cen_q = np.stack([w @ Phi[body.dofs[d]] for d in range(3)])
+    cen_s = np.stack([w @ S[body.dofs[d]] for d in range(3)])
     return Reduced(
         omega,
         Ad,
@@ -153,6 +159,9 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
         Phi[cd],
         S[cd],
         body.mass @ body.X / Mt,
+        cen_q,
+        cen_s,
+        w @ body.X,
     )
 
 
@@ -193,3 +202,9 @@ def outputs(red: Reduced, s: ReducedState, disp: np.ndarray, grip: np.ndarray):
     pos = red.claw_X + disp + w.T
     torque = np.cross(pos - grip, f_nodes).sum(axis=0)
     return cog, vel_rel, force, torque
+
+
+def centroid(red: Reduced, s: ReducedState, disp: np.ndarray) -> np.ndarray:
+    """The geometric centroid (3,) for gripper translation `disp` (3,): linear in (q, c) as
+    the CoG is, with volume weights instead of masses."""
+    return red.cen0 + disp + red.cen_q @ s.x[:, 0] + red.cen_s @ s.c

@@ -11,7 +11,7 @@ received control and adds Q_miss = sigma_miss^2 B B^T to the predicted covarianc
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List
+from typing import List, Optional
 
 import numpy as np
 
@@ -22,8 +22,24 @@ from stbphd_cli.units import from_cm
 LOG_TINY = -700.0  # log of an intensity of 0 (exp underflows to 0, logs stay finite)
 
 
+PREDICTIONS = ("force", "kinematic")
+
+
 @dataclass
 class MotionParams:
+    prediction: str = param(
+        "force",
+        choices=PREDICTIONS,
+        doc="force: the measured force drives the prediction (Section 3.1); kinematic: constant "
+        "velocity with white acceleration noise, the force unused (a generic tracker)",
+    )
+    kinematic_accel_std: Optional[float] = param(
+        None,
+        gt=0,
+        nullable=True,
+        unit="m/s^2",
+        doc="sigma_k of the kinematic model; null: the lift plan's peak acceleration",
+    )
     accel_std: float = param(0.01, ge=0, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q")
     missing_accel_std: float = param(
         0.05, ge=0, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"

@@ -104,14 +104,15 @@ def prediction_terms(w, m, last_u, anchor, u, have_u, k):
 
 
 @njit(cache=True)
-def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k):
+def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R):
     """One GM-PHD recursion with the step's bookkeeping, compiled (Vo & Ma 2006, Tables
-    I-II): prediction_terms, gm_phd_predict, gm_phd_update with Z if the F/T sample arrived,
-    then prune/merge/cap. Returns (w, m, P, held control, anchor)."""
+    I-II): prediction_terms, gm_phd_predict, gm_phd_update with Z under observation
+    covariance R (3, 3) if the F/T sample arrived, then prune/merge/cap. Returns (w, m, P,
+    held control, anchor)."""
     Qk, Bu, birth, u_eff, anchor = prediction_terms(w, m, last_u, anchor, u, have_u, k)
     w, m, P = gm_phd_predict(w, m, P, k.F, Qk, Bu, k.p_survival, birth[0], birth[1], birth[2])
     if have_u:
-        w, m, P = gm_phd_update(w, m, P, Z, k.H, k.R, k.p_detect, k.kappa)
+        w, m, P = gm_phd_update(w, m, P, Z, k.H, R, k.p_detect, k.kappa)
     w, m, P = reduce_mixture(w, m, P, k.prune, k.merge, k.cap)
     return w, m, P, u_eff, anchor
 
@@ -139,7 +140,7 @@ def stream_outputs(n: int, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def _phd_stream(w, m, P, last_u, anchor, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
     for t in range(avail.shape[0]):
         Z = obs[t, : n_obs[t]].copy()
-        w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k)
+        w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k, k.R)
         write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
@@ -270,6 +271,7 @@ class GmPhd(FilterBase):
             u is not None,
             Z,
             self.kernel,
+            self.model.R,
         )
         s = PhdState(GaussianMixture(w, m, P), u_eff, anchor)
         est, cov = self.estimate(s.gm)

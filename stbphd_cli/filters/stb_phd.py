@@ -20,6 +20,19 @@ docs/method.md; in short, per step t:
        P_j <- (I - K_j H) P_j (I - K_j H)^T + K_j R_t K_j^T     (Joseph: SPD for any gain)
    gamma = 0 gives K = 0 (compensation off); gamma = 1 gives H K = I, i.e. the estimate is
    moved onto the reference (full reliance on the dynamics model) with covariance R_t = R.
+
+The readings of Algorithm 1 the paper leaves open (docs/method.md §5a), each an option:
+- `prediction: kinematic` -- the GM-PHD predicts with constant velocity; the physics enters
+  only through the reference (line 8 never says the prediction uses the force);
+- `reference_init: known` -- the reference starts from the initial state the task gives
+  (Table 1's speed, Table 3's initial CoG) instead of the filter's prior;
+- `compensation: likelihood` -- R_t replaces R in the update's likelihood (Section 4.1:
+  "adjusting the covariance matrix parameters within the likelihood function"), no
+  pseudo-measurement; `both` -- both;
+- `reweight: true` -- when the test fires, component weights are scaled by their agreement
+  with the reference, w_j <- w_j exp(-gamma d_j^2 / 2), d_j^2 = (r_ref - H m_j)^T
+  (H P_j H^T + R_t)^-1 (r_ref - H m_j) ("the probability in high-error regions is
+  reduced"): weights only shrink, so the cardinality estimate can drop.
 """
 
 from __future__ import annotations
@@ -39,6 +52,7 @@ from stbphd_cli.filters.gaussian import (
     gaussian_kl,
     joseph,
     mv,
+    quad,
     updated_means,
 )
 from stbphd_cli.filters.gm_phd import (
@@ -55,6 +69,8 @@ from stbphd_cli.streams import Measurements
 from stbphd_cli.units import from_cm2
 
 REFERENCES = ("dead_reckoning", "one_step")
+REFERENCE_INITS = ("prior", "known")
+COMPENSATIONS = ("pseudo_measurement", "likelihood", "both")
 
 
 @dataclass
@@ -66,6 +82,17 @@ class StbPhdParams(RfsParams):
     window: int = param(10, ge=2, doc="steps of (estimate, reference) pairs in Cov(G_pre, G_ref)")
     reference: str = param("dead_reckoning", choices=REFERENCES)
     cov_floor_cm2: float = param(1e-3, gt=0, unit="cm^2", doc="eps: keeps R_t positive definite")
+    reference_init: str = param(
+        "prior",
+        choices=REFERENCE_INITS,
+        doc="the reference starts from the prior or the given initial state",
+    )
+    compensation: str = param(
+        "pseudo_measurement",
+        choices=COMPENSATIONS,
+        doc="how R_t enters: a pseudo-measurement, the likelihood, or both",
+    )
+    reweight: bool = False  # scale component weights by their agreement with the reference
 
 
 @dataclass(frozen=True)
@@ -116,6 +143,23 @@ class StbKernel(NamedTuple):
     window: int
     one_step: bool
     floor: float
+    G: np.ndarray  # (6, 3) the physics' input matrix: the reference always uses the force
+    pseudo: bool  # correct the posterior with the reference as a pseudo-measurement
+    likelihood: bool  # R_t replaces R in the update's likelihood
+    reweight: bool
+
+
+@njit(cache=True)
+def agreement_reweight(w, m, P, r_ref, R_t, H, gamma):
+    """w_j <- w_j exp(-gamma d_j^2 / 2), d_j^2 the Mahalanobis distance^2 of r_ref from
+    component j under H P_j H^T + R_t; then the mixture re-sorted heaviest first."""
+    z_pred, _, S_inv, _, _ = gain_terms(m, P, H, R_t)
+    w = w.copy()
+    for j in range(w.shape[0]):
+        y = r_ref - z_pred[j]
+        w[j] = w[j] * np.exp(-0.5 * gamma * quad(y, S_inv[j]))
+    order = np.argsort(-w, kind="mergesort")
+    return w[order], m[order], P[order]
 
 
 @njit(cache=True)
@@ -124,8 +168,9 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
     StbKernel. Returns (w, m, P, held control, anchor, reference (6,), R_t, residual ring,
     n, D_KL, whether the compensation fired)."""
     base = m[np.argmax(w)].copy() if (sk.one_step and w.shape[0]) else ref
-    w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u, have_u, Z, k)
-    ref = mv(k.F, base) + mv(k.B, last_u)  # last_u: this step's control, held if lost
+    R_lik = R_t if sk.likelihood else k.R
+    w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R_lik)
+    ref = mv(k.F, base) + mv(sk.G, last_u)  # last_u: this step's control, held if lost
     if w.shape[0] == 0:
         return w, m, P, last_u, anchor, ref, R_t, resid, n, np.nan, False
     j = np.argmax(w)
@@ -139,7 +184,10 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
     fire = have_u and sk.gamma > 0 and kl > sk.kl_threshold
     if fire:
         R_t = compensation_covariance(R_t, resid[: min(n, sk.window)], sk.gamma, sk.floor)
-        m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
+        if sk.reweight:
+            w, m, P = agreement_reweight(w, m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
+        if sk.pseudo:
+            m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
     return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
 
 
@@ -187,6 +235,9 @@ class StbPhd(FilterBase):
     window: int
     one_step: bool
     floor: float
+    known_start: bool
+    compensation: str
+    reweight: bool
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "StbPhd":
@@ -197,17 +248,34 @@ class StbPhd(FilterBase):
             int(p.window),
             p.reference == "one_step",
             from_cm2(float(p.cov_floor_cm2)),
+            p.reference_init == "known",
+            str(p.compensation),
+            bool(p.reweight),
         )
 
     @property
     def kernel(self) -> StbKernel:
-        return StbKernel(self.gamma, self.kl_threshold, self.window, self.one_step, self.floor)
+        return StbKernel(
+            self.gamma,
+            self.kl_threshold,
+            self.window,
+            self.one_step,
+            self.floor,
+            self.phd.model.G,
+            self.compensation != "likelihood",
+            self.compensation != "pseudo_measurement",
+            self.reweight,
+        )
 
     def init(
         self, m0: np.ndarray, P0: np.ndarray, rng: np.random.Generator | None = None
     ) -> StbPhdState:
+        """The GM-PHD prior; the reference starts from the prior mean, or from the given
+        initial state (`reference_init: known`, the model's x0_known)."""
+        known = self.phd.model.x0_known
+        ref0 = known.copy() if (self.known_start and known is not None) else m0.copy()
         return StbPhdState(
-            self.phd.init(m0, P0), m0.copy(), self.phd.model.R.copy(), np.zeros((self.window, 3)), 0
+            self.phd.init(m0, P0), ref0, self.phd.model.R.copy(), np.zeros((self.window, 3)), 0
         )
 
     def step(

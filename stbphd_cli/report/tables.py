@@ -199,8 +199,17 @@ def tracking_and_grasping(rows: list[tuple[str, pd.DataFrame]], paper: dict):
     )
 
 
+def setting(df: pd.DataFrame, world: str = "ideal", prediction: str = "force") -> pd.DataFrame:
+    """The rows of one world and prediction (runs older than those key columns count as the
+    ideal world, force-driven)."""
+    for col, val in (("world", world), ("prediction", prediction)):
+        if col in df:
+            df = df[df[col].fillna(val) == val]
+    return df
+
+
 def table4(df: pd.DataFrame):
-    rows = [(label, select(df, "table4", filter=name)) for label, name in TABLE4_ROWS]
+    rows = [(label, setting(select(df, "table4", filter=name))) for label, name in TABLE4_ROWS]
     return tracking_and_grasping(rows, paper_values("table4"))
 
 

@@ -11,7 +11,9 @@ import numpy as np
 
 from stbphd_cli.fields import param
 from stbphd_cli.registry import DROPOUT
+from stbphd_cli.sim import world as worlds
 from stbphd_cli.sim.dropout import DropoutParams
+from stbphd_cli.sim.world import WorldDraws, WorldParams
 from stbphd_cli.streams import Measurements, Truth
 from stbphd_cli.units import from_cm, from_cm2
 
@@ -53,46 +55,46 @@ def obs_covariance(sensor: SensorParams) -> np.ndarray:
 class SensorNoise:
     """Everything random about the sensors of one trial, drawn up front so that the
     open-loop pipeline and the closed loop (closed_loop.py) see the same numbers:
-    force (N, 3) bias + white noise; torque (N, 3); obs (N, 3) observation error (with
-    outliers); detected (N,); clutter (N, C, 3) NaN-padded false points; available (N,)."""
+    force (N, 3) bias + drift + white noise; torque (N, 3); obs (N, 3) observation error
+    (Student-t in a heavy-tailed world, with outliers); u_detect (N,) the uniform draw that
+    decides detection (detected where u_detect < p_detect of the step); clutter (N, C, 3)
+    NaN-padded false points; available (N,)."""
 
     force: np.ndarray
     torque: np.ndarray
     obs: np.ndarray
-    detected: np.ndarray
+    u_detect: np.ndarray
     clutter: np.ndarray
     available: np.ndarray
 
     def step(self, k: int) -> "SensorNoise":
-        return SensorNoise(
-            *(
-                a[k : k + 1]
-                for a in (
-                    self.force,
-                    self.torque,
-                    self.obs,
-                    self.detected,
-                    self.clutter,
-                    self.available,
-                )
-            )
-        )
+        parts = (self.force, self.torque, self.obs, self.u_detect, self.clutter, self.available)
+        return SensorNoise(*(a[k : k + 1] for a in parts))
 
 
 def draw_noise(
-    sc: SensorParams, dropout: DropoutParams, n: int, rngs: dict[str, np.random.Generator]
+    sc: SensorParams,
+    dropout: DropoutParams,
+    n: int,
+    rngs: dict[str, np.random.Generator],
+    draws: WorldDraws | None = None,
 ) -> SensorNoise:
-    """F/T force noise = bias + N(0, force_std^2 I); CoG observation error N(0, R), a fraction
-    outlier_rate of it with an extra N(0, outlier_std^2 I) gross error (e.g. the gripper
-    occluding the cut); detection with p_detect; Poisson(clutter_rate) false points uniform
-    in the workspace; the dropout mask."""
+    """F/T force noise = bias + N(0, force_std^2 I) (+ the world's drift, the cumulated
+    random walk of `draws`); CoG observation error N(0, R) (times the world's Student-t
+    scale factors), a fraction outlier_rate of it with an extra N(0, outlier_std^2 I) gross
+    error (e.g. the gripper occluding the cut); the detection draw; Poisson(clutter_rate)
+    false points uniform in the workspace; the dropout mask."""
     rng = rngs["sensor"]
     bias = rng.normal(0.0, float(sc.force_bias_std), size=3)
     force = bias + rng.normal(0.0, float(sc.force_std), size=(n, 3))
+    if draws is not None and draws.drift.any():
+        force = force + np.cumsum(draws.drift, axis=0)
     torque = rng.normal(0.0, float(sc.torque_std), size=(n, 3))
     L = np.linalg.cholesky(obs_covariance(sc))
-    detected = rng.random(n) < float(sc.p_detect)
+    u_detect = rng.random(n)
     obs = rng.normal(size=(n, 3)) @ L.T
+    if draws is not None:
+        obs = obs * draws.t_scale[:, None]
     outlier = rng.random(n) < float(sc.outlier_rate)
     obs += outlier[:, None] * rng.normal(0.0, from_cm(float(sc.outlier_std_cm)), size=(n, 3))
     n_clutter = rng.poisson(float(sc.clutter_rate), size=n)
@@ -100,36 +102,53 @@ def draw_noise(
     clutter = np.full((n, max(1, int(n_clutter.max()) if n else 1), 3), np.nan)
     # Clutter is drawn for every step before the loss mask, so the loss rate never changes
     # which random numbers the surviving observations get.
-    for k in np.flatnonzero(detected.astype(int) + n_clutter):
+    for k in np.flatnonzero(n_clutter):
         clutter[k, : n_clutter[k]] = rng.uniform(ws[:, 0], ws[:, 1], size=(n_clutter[k], 3))
     available = DROPOUT.get(dropout.name)(dropout, n, rngs["dropout"])
-    return SensorNoise(force, torque, obs, detected, clutter, available)
+    return SensorNoise(force, torque, obs, u_detect, clutter, available)
 
 
 def measure(
-    cog_next: np.ndarray, force: np.ndarray, torque: np.ndarray, noise: SensorNoise
+    target: np.ndarray, force: np.ndarray, torque: np.ndarray, noise: SensorNoise, p_detect
 ) -> Measurements:
-    """The sensor streams of steps whose true CoG at the step's end is cog_next (N, 3) and
-    true claw wrench force, torque (N, 3); a lost step loses all of them."""
-    n = cog_next.shape[0]
+    """The sensor streams of N steps: the camera observes `target` (N, 3) (the true CoG at
+    the step's end, or what the world makes of it), the F/T sensor the wrench force, torque
+    (N, 3); p_detect is the detection probability (a number, or (N,) per step); a lost step
+    loses all of them."""
+    n = target.shape[0]
+    detected = noise.u_detect < p_detect
     n_clutter = np.isfinite(noise.clutter[:, :, 0]).sum(axis=1)
-    n_raw = noise.detected.astype(int) + n_clutter
+    n_raw = detected.astype(int) + n_clutter
     obs = np.full((n, max(1, int(n_raw.max()) if n else 1), 3), np.nan)
     for k in np.flatnonzero(n_raw):
         pts = noise.clutter[k, : n_clutter[k]]
-        if noise.detected[k]:
-            pts = np.vstack([cog_next[k] + noise.obs[k], pts])
+        if detected[k]:
+            pts = np.vstack([target[k] + noise.obs[k], pts])
         obs[k, : len(pts)] = pts
     avail = noise.available
     obs[~avail] = np.nan
     F = np.where(avail[:, None], force + noise.force, np.nan)
     T = np.where(avail[:, None], torque + noise.torque, np.nan)
-    return Measurements(F, T, obs, np.where(avail, n_raw, 0).astype(int), avail, noise.detected)
+    return Measurements(F, T, obs, np.where(avail, n_raw, 0).astype(int), avail, detected)
 
 
 def sense(
-    truth: Truth, sensor: SensorParams, dropout: DropoutParams, rngs: dict[str, np.random.Generator]
+    truth: Truth,
+    sensor: SensorParams,
+    dropout: DropoutParams,
+    rngs: dict[str, np.random.Generator],
+    world: WorldParams | None = None,
+    draws: WorldDraws | None = None,
+    tau: float | None = None,
 ) -> Measurements:
-    """The open-loop sensor streams of a simulated trajectory (draw_noise, then measure)."""
-    noise = draw_noise(sensor, dropout, truth.force.shape[0], rngs)
-    return measure(truth.cog[1:], truth.force, truth.torque, noise)
+    """The open-loop sensor streams of a simulated trajectory (draw_noise, then measure); in
+    a world that is not ideal, through its F/T chain and camera (sim/world.py)."""
+    n = truth.force.shape[0]
+    if world is None or worlds.is_ideal(world):
+        noise = draw_noise(sensor, dropout, n, rngs)
+        return measure(truth.cog[1:], truth.force, truth.torque, noise, float(sensor.p_detect))
+    noise = draw_noise(sensor, dropout, n, rngs, draws)
+    target = worlds.camera_target(world, truth.cog[1:], truth.centroid[1:])
+    F = worlds.ft_signal(world, draws, truth.force_fine, truth.grip_acc_fine, float(tau))
+    p = worlds.detect_probability(world, float(sensor.p_detect), truth.t[1:], None)
+    return measure(target, F, truth.torque, noise, p)
