@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench reproduce cholmod clean
+.PHONY: run test lint bench reproduce docs-tables cholmod clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ lint: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/stbphd reproduce $(ARGS)
+
+docs-tables: $(STAMP)
+	$(BIN)/python scripts/docs_tables.py $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_filter.py

@@ -14,6 +14,7 @@ defaults:
   - source: simulator
   - controller: none
   - reading: null      # STB-PHD's readings of Algorithm 1 (conf/reading/; filter=stb_phd only)
+  - mismatch: null     # one world knob for experiment=mismatch (conf/mismatch/)
   - experiment: null
 
 loss: 0.05        # F/T data-loss rate, in [0, 1)
@@ -22,6 +23,7 @@ gamma: 0.7        # STB-PHD error-compensation weight (Table 2)
 seed: 0
 trials: 20
 tag: null         # which table a run belongs to (set by the experiment configs)
+knob: null        # which world knob a run varies (set by conf/mismatch/ presets)
 T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials

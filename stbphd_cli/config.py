@@ -62,6 +62,7 @@ class RunSchema:
     tau: float = param(0.05, gt=0, unit="s", doc="sampling period")
     progress: bool = True
     tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
+    knob: Optional[str] = None  # the world knob a run varies, "name=value" (conf/mismatch/)
     force: bool = False  # re-run sweep jobs that are already complete
     fail_fast: bool = False  # stop a sweep at its first failed job
 

@@ -30,7 +30,7 @@ log = logging.getLogger("stbphd")
 # STB-PHD's readings of Algorithm 1 (filters/stb_phd.py): key columns of every row.
 READINGS = ("reference", "reference_init", "compensation", "reweight")
 # Wall-clock columns: the only ones that differ between two runs of the same command.
-TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us")
+TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us", "cog_time_s")
 SHOWN = (
     ("ospa_pct", "OSPA %"),
     ("atcd_pct", "ATCD %"),
@@ -68,6 +68,7 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
         "seed": int(cfg.seed),
         "trial": trial,
         "tag": cfg.tag or "",
+        "knob": cfg.knob or "",
         "world": cfg.world.name,
         "prediction": str(fc.get("prediction", "force")),
         **{k: str(fc.get(k, "")) for k in READINGS},

@@ -29,7 +29,7 @@ from stbphd_cli.sim.closed_loop import run_closed_loop
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.gripper import build_plan
 from stbphd_cli.sim.meat import build_meat, mass_and_volume
-from stbphd_cli.sim.scenario import SimSpec, simulate, trial_rngs
+from stbphd_cli.sim.scenario import SimSpec, simulate_with_backend, trial_rngs
 from stbphd_cli.sim.sensors import obs_covariance, sense
 from stbphd_cli.streams import Measurements, Truth
 from stbphd_cli.units import from_cm, to_cm
@@ -169,6 +169,7 @@ def run_trial(
     n_steps = int(round(float(spec.T) / tau))
     mass = mass_and_volume(spec.meat)[0]
     tilts = rates = np.zeros((n_steps, 2))
+    cog_seconds = float("nan")  # measured for the open-loop simulator only
     if spec.source.name == "recording":
         truth, meas, m0 = recorded_scenario(spec, rngs)
         filt, model = build_filter(spec, mass, x0_known=m0)
@@ -197,7 +198,8 @@ def run_trial(
             trace = collect(outs, seconds)
             m0 = priors[0][0]
         else:
-            truth = simulate(spec, rngs)
+            truth, backend = simulate_with_backend(spec, rngs)
+            cog_seconds = backend.cog_seconds(n_steps)
             meas = sense(truth, spec.sensor, spec.dropout, rngs, world, draws, tau)
             m0, P0 = prior(spec, truth, rngs["filter"])
             trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
@@ -251,6 +253,7 @@ def run_trial(
             "loss_fraction": float(1.0 - meas.available.mean()),
             "compensated_fraction": float(trace.compensated.mean()),
             "comp_time_s": trace.seconds,
+            "cog_time_s": cog_seconds,
             "comp_time_per_step_us": trace.seconds / n * 1e6,
             "mass_kg": truth.mass,
             "filter_mass_kg": model.mass,

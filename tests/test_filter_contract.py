@@ -325,3 +325,47 @@ def test_tpmbm_global_hypothesis_weights_by_hand(make_cfg):
     got = sorted(np.exp([h.log_w for h in out.hyps]))
     np.testing.assert_allclose(got, sorted(w), rtol=1e-9)
     assert out.ppp.weights[0] == pytest.approx((1 - pd) * lam)
+
+
+RECOVERY = (
+    "dropout=burst",
+    "loss=0.5",
+    "dropout.burst_len=40",
+    "T=30",
+    "gripper.lift_accel_cm_s2=0",
+    "sensor.p_detect=1.0",
+)
+REACQUIRE_STEPS = 3  # docs/method.md §5: an estimate within this many steps with data
+SETTLE_STEPS = 20  # ... and the error back to its no-outage level after this many
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_every_filter_recovers_from_long_outages(make_cfg, name):
+    """600 steps of Gilbert-Elliott bursts (half the steps lost, bursts of 40 on average):
+    after every outage the filter has an estimate within REACQUIRE_STEPS steps with data,
+    and once SETTLE_STEPS steps with data have passed its median error is within twice the
+    median error of the same trial without loss. Catches a filter whose track dies in an
+    outage (e.g. a particle cloud that no longer covers the cut). The starting point (dead
+    reckoning, no measurement update) has nothing to recover with: only its estimate is
+    checked."""
+    cfg, truth, meas, filt, model, m0, P0, rngs = setup(make_cfg, name, *RECOVERY)
+    trace = run_filter(filt, model, meas, m0, P0, np.random.default_rng(5))
+    avail = meas.available
+    ends = np.flatnonzero(avail[1:] & ~avail[:-1]) + 1  # first step with data after an outage
+    assert ends.size >= 3
+    err = np.linalg.norm(trace.first - truth.cog[1:], axis=1)
+    data_steps = np.cumsum(avail)
+    settled = np.zeros(avail.size, dtype=bool)
+    for e in ends:
+        window = np.flatnonzero(avail[e:])[:REACQUIRE_STEPS] + e
+        assert (trace.n_est[window] > 0).any(), (
+            f"no estimate within {REACQUIRE_STEPS} data steps after step {e}"
+        )
+        settled |= (data_steps - data_steps[e] >= SETTLE_STEPS) & (np.arange(avail.size) >= e)
+    settled &= avail
+    if name == "starting_point":
+        return
+    clean = setup(make_cfg, name, *RECOVERY[:-1], "dropout=none", "sensor.p_detect=1.0")
+    ref = run_filter(clean[3], clean[4], clean[2], clean[5], clean[6], np.random.default_rng(5))
+    base = np.nanmedian(np.linalg.norm(ref.first - clean[1].cog[1:], axis=1))
+    assert np.nanmedian(err[settled]) < 2 * base + 0.002

@@ -69,6 +69,7 @@ TOP = {
     "stbphd_cli.__main__",
     "stbphd_cli.crosscheck",
     "stbphd_cli.plugins",
+    "stbphd_cli.reproduce",
 }
 
 

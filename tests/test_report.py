@@ -100,12 +100,20 @@ def test_report_tables_from_synthetic_runs(tmp_path, caplog):
         row.loc["gamma=0.7", "ospa_pct_paper"] == paper_values("table5")[("gamma=0.7", "ospa_pct")]
     )
     md = (tmp_path / "report" / "table5.md").read_text()
-    parsed = pd.read_csv(io.StringIO(md.replace("|", ",")), skiprows=[1]).iloc[:, 1:-1]
+    table = "\n".join(ln for ln in md.splitlines() if ln.startswith("|"))
+    parsed = pd.read_csv(io.StringIO(table.replace("|", ",")), skiprows=[1]).iloc[:, 1:-1]
     parsed.columns = [c.strip() for c in parsed.columns]
     assert parsed["OSPA (%) ours"].str.strip().tolist()[3] == "5 ± 2.5 (N=3)"
     assert "n/a: no runs for this row" in md
+    assert "percent of the OSPA cut-off" in md  # the footnote on our normalisation
+    claims = pd.read_csv(tmp_path / "report" / "claims.csv")
+    opt = claims[claims["claim"].str.contains("γ = 0.7")]
+    # Paired over the trials both have (2 against the re-run of gamma = 0, 3 against
+    # gamma = 1): undecided, with the N that would decide.
+    assert set(opt["verdict"]) == {"undecided"} and sorted(set(opt["n"])) == [2, 3]
+    assert (opt["n_to_decide"] > opt["n"]).all()
     report = (tmp_path / "report" / "report.md").read_text()
-    assert "U-shaped γ curve with its optimum near 0.7 (Table 5): supported" in report
+    assert "undecided at N = 2" in report
     assert all(p.exists() for p in written)
 
 
@@ -138,11 +146,17 @@ def test_reproduce_end_to_end(tmp_path):
     for t in ("table3", "table4", "table5", "table7"):
         md = pd.read_csv(out / f"{t}.csv")
         assert len(md) > 0
-    t4 = pd.read_csv(out / "table4.csv").set_index("row")
+    t4 = pd.read_csv(out / "table4.csv")
+    assert set(t4["setting"]) == {
+        f"world={w}, {s} setting" for w in ("ideal", "paper") for s in ("paper", "fair")
+    }
+    t4 = t4[t4["setting"] == "world=paper, paper setting"].set_index("row")
     assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct_mean"])
     assert len(list(out.glob("*.png"))) == 5
     # TC Time and success come from the posture-corrected runs.
     assert t4.loc["STB-PHD", "success_n"] == 2
+    claims = pd.read_csv(out / "claims.csv")
+    assert {"table4", "table5", "table7"} <= {c.split()[0] for c in claims["claim"]}
     # Every cell has a value or a reason.
     for t in ("table3", "table4", "table5", "table7"):
         text = (out / f"{t}.md").read_text()

@@ -395,6 +395,20 @@ class Fem:
         r = b.mass @ pos / M
         return FemState(u, v, PointMassState(k, t, r, b.mass @ V / M, force, torque), b.geo_w @ pos)
 
+    def cog_seconds(self, steps: int) -> float:
+        """Seconds the per-element CoG computation r_c = sum_i m_i x_i / M takes over
+        `steps` steps on this body (what the paper's ~2 s computation time includes),
+        measured: one evaluation per step from the nodal masses and positions."""
+        import time
+
+        b = self.body
+        M = b.mass.sum()
+        u = np.zeros(b.X.shape[0] * 3)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _ = b.mass @ (b.X + u[b.dofs].T) / M
+        return time.perf_counter() - t0
+
     def centroid(self, s: FemState, tilt: np.ndarray | None = None) -> np.ndarray:
         """The deformed body's geometric centroid (the state has the tilt in it already)."""
         return s.centroid

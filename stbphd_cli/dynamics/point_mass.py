@@ -121,6 +121,11 @@ class PointMass:
         s = np.sin(2 * np.pi * self.freq * t[:, None] + self.phase) - np.sin(self.phase)
         return s @ self.amp
 
+    def cog_seconds(self, steps: int) -> float:
+        """The time a per-element CoG computation takes over `steps` steps: none here, the
+        point mass's state is its CoG."""
+        return 0.0
+
     def centroid(self, s: PointMassState, tilt: np.ndarray | None = None) -> np.ndarray:
         """The cut's geometric centroid: the CoG minus the density offset, which turns with
         the gripper (the body is rigid in the gripper frame)."""

@@ -4,10 +4,14 @@ reference did not survive in our copy), with the force as control input.
 
 Per step, particles x_i with weights w_i (sum = expected number of targets):
   predict   x_i <- F x_i + B u + w_i,  w_i ~ N(0, Q)       weights p_S w_i
-            (+ rho_b re-acquisition particles from N(a, P_b) with total weight w_b while the
-            mass is below the extraction threshold, a = last estimate)
+            (+ rho_b re-acquisition particles with total weight w_b while the mass is below
+            the extraction threshold: around this step's observations, N([z, v_a], diag(R,
+            P_b,vel)) (measurement-driven birth, Ristic, Clark & Vo 2010), or from N(a, P_b)
+            when the step has none, a = last estimate)
   update    w_i <- w_i [ (1 - p_D) + sum_z p_D g(z | x_i) / (kappa + sum_j p_D g(z | x_j) w_j) ]
-  resample  systematic, to rho * max(1, round(mass)) particles of weight mass / N
+  resample  systematic, to rho * max(1, round(mass)) particles of weight mass / N, or
+            Gaussian re-seeding when the effective sample size is below reseed_ess of them
+            (SmcPhd.resample: how an outage is recovered from)
   estimate  the weighted mean and covariance, if the mass exceeds the extraction threshold
 Randomness: a generator per step from SeedSequence([seed, step]), the seed drawn from the
 trial's filter stream, so the state stays a pure value.
@@ -39,6 +43,13 @@ class SmcPhdParams(RfsParams):
     family: str = "Particle (SMC) PHD filter (Vo, Singh & Doucet 2005), DOA-AVS family"
     particles: int = param(2000, ge=10, doc="rho, per expected target")
     birth_particles: int = param(200, ge=1)
+    reseed_ess: float = param(
+        0.05,
+        ge=0,
+        lt=1,
+        doc="re-seed the cloud from its Gaussian moments when the effective sample size falls "
+        "below this fraction of the particles; 0: never",
+    )
 
 
 @dataclass(frozen=True)
@@ -75,6 +86,7 @@ class SmcPhd(FilterBase):
     L_q: np.ndarray
     L_miss: np.ndarray
     L_birth: np.ndarray
+    L_zbirth: np.ndarray  # birth around an observation: position R, velocity the birth spread
     R_inv: np.ndarray
     log_norm: float
     p_survival: float
@@ -83,6 +95,7 @@ class SmcPhd(FilterBase):
     birth_weight: float
     particles: int
     birth_particles: int
+    reseed_ess: float
     extract_threshold: float
 
     @classmethod
@@ -94,6 +107,9 @@ class SmcPhd(FilterBase):
             psd_sqrt(model.Q),
             psd_sqrt(model.Q + Q_miss),
             psd_sqrt(birth_cov(p)),
+            psd_sqrt(
+                np.block([[model.R, np.zeros((3, 3))], [np.zeros((3, 3)), birth_cov(p)[3:, 3:]]])
+            ),
             np.linalg.inv(model.R),
             -0.5 * logdet,
             float(p.p_survival),
@@ -102,6 +118,7 @@ class SmcPhd(FilterBase):
             float(p.birth_weight),
             int(p.particles),
             int(p.birth_particles),
+            float(p.reseed_ess),
             float(p.extract_threshold),
         )
 
@@ -115,6 +132,27 @@ class SmcPhd(FilterBase):
             X, np.full(self.particles, 1.0 / self.particles), np.zeros(3), m0.copy(), seed, 0
         )
 
+    def resample(self, X: np.ndarray, wn: np.ndarray, n: int, rng: np.random.Generator):
+        """n equally weighted particles (weights 1 / n) from X (N, 6) with normalised
+        weights wn: systematic resampling, or, when the effective sample size 1 / sum wn^2
+        is below reseed_ess of n (after an outage the few particles near the data carry all
+        the weight), Gaussian re-seeding from N(mean, cov) of the weighted cloud (Kotecha &
+        Djuric 2003): the posterior's two moments kept, its diversity restored. Fewer than 7
+        distinct particles left by resampling are roughened by one step of process noise
+        (Gordon, Salmond & Smith 1993), so the cloud never collapses to a point."""
+        u0 = rng.random()
+        if 1.0 / np.sum(wn**2) < self.reseed_ess * n:
+            mean = wn @ X
+            d = X - mean
+            return mean + rng.standard_normal((n, 6)) @ psd_sqrt(
+                (d * wn[:, None]).T @ d
+            ).T, np.full(n, 1.0 / n)
+        idx = systematic_resample(wn, n, u0)
+        X = X[idx]
+        if np.unique(idx).size <= X.shape[1]:
+            X = X + rng.standard_normal(X.shape) @ self.L_q.T
+        return X, np.full(n, 1.0 / n)
+
     def step(self, s: SmcState, u: np.ndarray | None, Z: np.ndarray) -> tuple[SmcState, StepOutput]:
         mdl = self.model
         rng = np.random.default_rng([s.seed, s.k + 1])
@@ -125,7 +163,16 @@ class SmcPhd(FilterBase):
         mass = w.sum()
         if needs_birth(self.birth_weight, mass, self.extract_threshold):
             nb = self.birth_particles
-            Xb = s.anchor + rng.standard_normal((nb, 6)) @ self.L_birth.T
+            if u is not None and Z.shape[0]:
+                # Measurement-driven birth (Ristic, Clark & Vo 2010): around this step's
+                # observations, so a track lost far from the cut is found again.
+                centres = np.hstack([Z, np.broadcast_to(s.anchor[3:], (Z.shape[0], 3))])
+                Xb = (
+                    centres[np.arange(nb) % Z.shape[0]]
+                    + rng.standard_normal((nb, 6)) @ self.L_zbirth.T
+                )
+            else:
+                Xb = s.anchor + rng.standard_normal((nb, 6)) @ self.L_birth.T
             X, w = np.vstack([X, Xb]), np.concatenate([w, np.full(nb, self.birth_weight / nb)])
         if u is not None:
             factor = np.full(w.size, 1.0 - self.p_detect)
@@ -140,8 +187,8 @@ class SmcPhd(FilterBase):
             mass = w.sum()
             if mass > 0:
                 n = self.particles * max(1, int(round(mass)))
-                idx = systematic_resample(w / mass, n, rng.random())
-                X, w = X[idx], np.full(n, mass / n)
+                X, w = self.resample(X, w / mass, n, rng)
+                w = w * mass
         mass = w.sum()
         anchor = s.anchor
         if mass > self.extract_threshold:

@@ -89,7 +89,10 @@ def error_vs_time(df: pd.DataFrame, out: Path) -> Path | None:
 
 
 def gamma_ablation(df: pd.DataFrame, out: Path) -> Path | None:
+    """Table 5 in the ideal world with the default reading (the other settings: table5.md)."""
     t5 = select(df, "table5")
+    if "reading" in t5:
+        t5 = t5[(t5["world"] == "ideal") & (t5["reading"] == "default")]
     if t5.empty:
         return None
     paper = paper_values("table5")
@@ -210,3 +213,44 @@ def all_figures(df: pd.DataFrame, out: Path) -> list[Path]:
         for f in (trajectories, error_vs_time, gamma_ablation, mass_loss_grid, posture_correction)
     ]
     return [f for f in figs if f is not None]
+
+
+def mismatch_figures(df: pd.DataFrame, out: Path) -> list[Path]:
+    """One figure per world knob of `experiment=mismatch`: OSPA and d-bar against gamma, a
+    line per knob value (95 % t-intervals), a row of panels per reading."""
+    mm = select(df, "mismatch")
+    if mm.empty or "knob" not in mm:
+        return []
+    mm = mm[mm["filter"] == "stb_phd"]
+    figs = []
+    knob_of = mm["knob"].str.split("=").str[0]
+    for knob in sorted(knob_of.unique()):
+        k = mm[knob_of == knob]
+        base = mm[mm["knob"] == "none"] if knob != "none" else k.iloc[0:0]
+        k = pd.concat([base, k])
+        readings = sorted(k["reading"].unique())
+        fig, axes = plt.subplots(len(readings), 2, figsize=(11, 3.6 * len(readings)), squeeze=False)
+        for row, reading in enumerate(readings):
+            r = k[k["reading"] == reading]
+            for ax, (metric, label) in zip(
+                axes[row], (("ospa_pct", "OSPA (%)"), ("mean_error_cm", "d̄ (cm)")), strict=True
+            ):
+                for value in sorted(r["knob"].unique()):
+                    v = r[r["knob"] == value]
+                    g = sorted(v["gamma"].unique())
+                    st = [mean_ci(v[v["gamma"] == x][metric].to_numpy()) for x in g]
+                    ax.errorbar(
+                        g,
+                        [s_[0] for s_ in st],
+                        yerr=[s_[1] for s_ in st],
+                        fmt="o-",
+                        capsize=3,
+                        label=value.replace(f"{knob}=", "") if value != "none" else "off",
+                    )
+                ax.set_xlabel("γ")
+                ax.set_title(f"{label}, reading={reading}", fontsize=9)
+            axes[row][0].legend(fontsize=7, title=knob, title_fontsize=7)
+        fig.suptitle(f"Where does the compensation help? {knob} (experiment=mismatch)")
+        fig.tight_layout()
+        figs.append(save(fig, out / f"fig_mismatch_{knob}.png"))
+    return figs

@@ -52,12 +52,37 @@ class Run:
     path: Path
     config_hash: str
     mtime: float
+    family: str  # hash of the config without its trial count
+    trials: int
+
+
+def config_family(config_yaml: str) -> tuple[str | None, int]:
+    """A hash of a run's resolved config without `trials` (and the keys that change how a
+    job runs, not what it computes), and its trial count: two runs of one family differ
+    only in how many trials they ran, and trial i is the same in both (its own seed)."""
+    import hashlib
+    import json
+
+    import yaml
+
+    try:
+        cfg = yaml.safe_load(config_yaml)
+    except yaml.YAMLError:
+        cfg = None
+    if not isinstance(cfg, dict):
+        return None, 0  # not a config we can read: the run is its own family
+    trials = int(cfg.pop("trials", 0) or 0)
+    for k in ("progress", "force", "fail_fast"):
+        cfg.pop(k, None)
+    digest = hashlib.sha256(json.dumps(cfg, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return digest, trials
 
 
 def discover(paths: list[Path]) -> list[Run]:
     """Every complete run under `paths` (a run: a .hydra/config.yaml beside both Parquet
-    files written for that config); incomplete ones are skipped with a warning; re-runs of
-    the same config keep the newest."""
+    files written for that config); incomplete ones are skipped with a warning; of the runs
+    of one config family (the same config but for the trial count, e.g. a reproduce pilot
+    and its extension) the one with the most trials is kept, the newest of equals."""
     found: dict[str, Run] = {}
     for root in paths:
         for cfg in sorted(Path(root).rglob(".hydra/config.yaml")):
@@ -65,21 +90,23 @@ def discover(paths: list[Path]) -> list[Run]:
             if d.parts and "report" in d.parts[-1:]:
                 continue
             try:
-                hashes = {
-                    read_metadata(d / n).get("stbphd.config_hash")
-                    for n in ("trials.parquet", "summary.parquet")
-                }
+                metas = [read_metadata(d / n) for n in ("trials.parquet", "summary.parquet")]
             except Exception as e:
                 log.warning("skipping incomplete run %s: %s", d, " ".join(str(e).split())[:120])
                 continue
+            hashes = {m.get("stbphd.config_hash") for m in metas}
             if len(hashes) != 1 or None in hashes:
                 log.warning(
                     "skipping incomplete run %s: its Parquet files are from different configs", d
                 )
                 continue
-            run = Run(d, hashes.pop(), (d / "summary.parquet").stat().st_mtime)
-            if run.config_hash not in found or found[run.config_hash].mtime < run.mtime:
-                found[run.config_hash] = run
+            digest = hashes.pop()
+            family, trials = config_family(metas[1].get("stbphd.config", ""))
+            family = family or digest
+            run = Run(d, digest, (d / "summary.parquet").stat().st_mtime, family, trials)
+            old = found.get(family)
+            if old is None or (run.trials, run.mtime) > (old.trials, old.mtime):
+                found[family] = run
     return sorted(found.values(), key=lambda r: str(r.path))
 
 
@@ -199,32 +226,119 @@ def tracking_and_grasping(rows: list[tuple[str, pd.DataFrame]], paper: dict):
     )
 
 
-def setting(df: pd.DataFrame, world: str = "ideal", prediction: str = "force") -> pd.DataFrame:
-    """The rows of one world and prediction (runs older than those key columns count as the
-    ideal world, force-driven)."""
-    for col, val in (("world", world), ("prediction", prediction)):
-        if col in df:
-            df = df[df[col].fillna(val) == val]
-    return df
+def with_setting(
+    frames: list[tuple[str, pd.DataFrame, pd.DataFrame]],
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Stack per-setting (markdown, numeric) tables with a leading `setting` column."""
+    if not frames:
+        return pd.DataFrame(), pd.DataFrame()
+    md = pd.concat(
+        [m.assign(setting=s)[["setting", *m.columns]] for s, m, _ in frames], ignore_index=True
+    )
+    num = pd.concat(
+        [n.assign(setting=s)[["setting", *n.columns]] for s, _, n in frames], ignore_index=True
+    )
+    return md, num
+
+
+def worlds_of(df: pd.DataFrame) -> list[str]:
+    """The worlds the runs were made in (older runs without the column: ideal)."""
+    if df.empty:
+        return []
+    return sorted(df["world"].fillna("ideal").unique()) if "world" in df else ["ideal"]
+
+
+def in_world(df: pd.DataFrame, world: str) -> pd.DataFrame:
+    return df[df["world"].fillna("ideal") == world] if "world" in df else df
+
+
+def predicted(df: pd.DataFrame, prediction: str) -> pd.DataFrame:
+    return df[df["prediction"].fillna("force") == prediction] if "prediction" in df else df
+
+
+PAPER_KINEMATIC = ("lmb", "tpmbm", "phd_ha", "smc_phd")  # the paper's generic baselines
 
 
 def table4(df: pd.DataFrame):
-    rows = [(label, setting(select(df, "table4", filter=name))) for label, name in TABLE4_ROWS]
-    return tracking_and_grasping(rows, paper_values("table4"))
+    """Per world, the paper's setting (its four baselines kinematic, STB-PHD, the starting
+    point and our sanity filters with the force) and the fair one (every filter given the
+    force), every method on the same trajectories."""
+    t4 = select(df, "table4")
+    frames = []
+    for world in worlds_of(t4):
+        w = in_world(t4, world)
+        for name_, kin in (("paper setting", PAPER_KINEMATIC), ("fair setting", ())):
+            rows = [
+                (label, predicted(w[w["filter"] == name], "kinematic" if name in kin else "force"))
+                for label, name in TABLE4_ROWS
+            ]
+            frames.append(
+                (f"world={world}, {name_}", *tracking_and_grasping(rows, paper_values("table4")))
+            )
+    return with_setting(frames)
+
+
+STB_DEFAULTS = {
+    "prediction": "force",
+    "reference": "dead_reckoning",
+    "reference_init": "prior",
+    "compensation": "pseudo_measurement",
+    "reweight": "False",
+}
+
+
+def reading_of(row) -> str:
+    """STB-PHD's reading as a label: `default`, or the options that differ joined by +."""
+    if getattr(row, "filter", "") != "stb_phd":
+        return ""
+    diff = [
+        f"{k}={getattr(row, k)}"
+        for k, v in STB_DEFAULTS.items()
+        if k in row._fields and str(getattr(row, k)) not in (v, "", "nan", "None")
+    ]
+    return "+".join(diff) or "default"
+
+
+def reading_label(df: pd.DataFrame) -> pd.Series:
+    return pd.Series(
+        [reading_of(r) for r in df.itertuples(index=False)], index=df.index, dtype=object
+    )
 
 
 def table5(df: pd.DataFrame):
-    rows = [(f"gamma={g:g}", select(df, "table5", gamma=float(g))) for g in (0, 0.3, 0.5, 0.7, 1)]
-    return build_table(rows, TRACKING, paper_values("table5"))
+    """The gamma ablation per world and reading of Algorithm 1."""
+    t5 = select(df, "table5")
+    frames = []
+    t5 = t5.assign(reading=reading_label(t5) if not t5.empty else "")
+    for world in worlds_of(t5) or ["ideal"]:
+        w = in_world(t5, world)
+        for reading in sorted(w["reading"].unique()) or ["default"]:
+            r = w[w["reading"] == reading]
+            rows = [(f"gamma={g:g}", r[np.isclose(r["gamma"], g)]) for g in (0, 0.3, 0.5, 0.7, 1)]
+            frames.append(
+                (
+                    f"world={world}, reading={reading}",
+                    *build_table(rows, TRACKING, paper_values("table5")),
+                )
+            )
+    return with_setting(frames)
 
 
 def table7(df: pd.DataFrame):
-    rows = [
-        (f"mass={m} loss={lo}", select(df, "table7", mass=float(m), loss=float(lo)))
-        for m in ("5.25", "5.42", "5.74")
-        for lo in ("0.05", "0.10", "0.15")
-    ]
-    return tracking_and_grasping(rows, paper_values("table7"))
+    t7 = select(df, "table7")
+    frames = []
+    for world in worlds_of(t7) or ["ideal"]:
+        w = in_world(t7, world)
+        rows = [
+            (
+                f"mass={m} loss={lo}",
+                w[np.isclose(w["mass"], float(m)) & np.isclose(w["loss"], float(lo))],
+            )
+            for m in ("5.25", "5.42", "5.74")
+            for lo in ("0.05", "0.10", "0.15")
+        ]
+        frames.append((f"world={world}", *tracking_and_grasping(rows, paper_values("table7"))))
+    return with_setting(frames)
 
 
 def table3(df: pd.DataFrame):

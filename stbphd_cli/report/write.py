@@ -1,14 +1,56 @@
-"""`stbphd report`: our numbers beside the paper's, per table, as Markdown and CSV, with
-figures and a verdict on each of the paper's claims, into one folder (report.md links all)."""
+"""`stbphd report`: our numbers beside the paper's, per table and setting, as Markdown and
+CSV, with figures, the paper's claims decided by paired statistics (claims.csv) and the map
+of where the compensation helps, into one folder (report.md links all). Every sentence is
+made from the data it describes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
 from stbphd_cli.io import atomic_write_text
-from stbphd_cli.report.claims import claims
-from stbphd_cli.report.figures import all_figures
+from stbphd_cli.report import stats
+from stbphd_cli.report.claims import all_claims, claims_frame, with_settings
+from stbphd_cli.report.figures import all_figures, mismatch_figures
 from stbphd_cli.report.tables import TABLES, discover, load_summaries, recordings_table
+
+
+def footnotes(df: pd.DataFrame, name: str) -> list[str]:
+    """Where our definition differs from the paper's, said beside the numbers."""
+    dyn = ", ".join(sorted(df["dynamics"].unique())) if "dynamics" in df else "?"
+    notes = [
+        "OSPA and ATCD %: ours are percent of the OSPA cut-off c (docs/metrics.md); the paper "
+        "does not define its normalisation, so compare orderings and trends, not levels."
+    ]
+    if name in ("table4", "table5", "table7"):
+        notes.append(
+            f"Comp. Time: ours is the filter loop alone per 100-step trial (dynamics here: {dyn}); "
+            "the paper's ~2 s also holds the per-element CoG computation of its FEM body."
+        )
+    if name in ("table4", "table7"):
+        notes.append(
+            "TC Time: ours is the settling time within the lift (posture-corrected runs, "
+            "successful grasps only, docs/metrics.md); the paper's is the whole task."
+        )
+    return [f"{i + 1}. {n}" for i, n in enumerate(notes)]
+
+
+def mismatch_table(claims) -> pd.DataFrame:
+    """The knob values at which some gamma > 0 beats gamma = 0 significantly, and by how much."""
+    rows = [c for c in claims if c.family.startswith("mismatch/") and c.verdict == "supported"]
+    return pd.DataFrame(
+        [
+            {
+                "knob, reading": c.setting,
+                "comparison": c.claim.split(": ", 1)[1],
+                "effect": f"{c.effect:+.3g} {c.unit} [{c.ci_low:+.3g}, {c.ci_high:+.3g}]",
+                "p (Holm)": f"{c.p:.2g}",
+                "N": c.n,
+            }
+            for c in rows
+        ]
+    )
 
 
 def write_report(paths: list[Path], out: Path) -> list[Path]:
@@ -18,37 +60,80 @@ def write_report(paths: list[Path], out: Path) -> list[Path]:
         raise FileNotFoundError(f"no complete runs under {', '.join(map(str, paths))}")
     if "tag" not in df:
         df["tag"] = ""
+    df = with_settings(df)
     written = []
+    worlds = ", ".join(sorted(df["world"].unique()))
     sections = [
         "# stbphd reproduction report",
         "",
-        f"{len(runs)} runs, {len(df)} trials, from {', '.join(map(str, paths))}. Our values: "
-        "mean ± half-width of the 95 % t-interval over trials, with N. Paper values (labelled "
-        "*paper*) come from `data/paper_tables.csv` (Li et al., Symmetry 2025, 17(11), 1857). "
-        "Our percentages are of the OSPA cut-off c (docs/metrics.md), the paper does not define "
-        "its own: compare trends, not absolute percentages. Dynamics used: "
-        + ", ".join(sorted(df["dynamics"].unique()))
-        + ".",
+        f"{len(runs)} runs, {len(df)} trials, from {', '.join(map(str, paths))}; dynamics "
+        f"{', '.join(sorted(df['dynamics'].unique()))}; worlds {worlds}. Our values: mean ± "
+        "half-width "
+        "of the 95 % t-interval over trials, with N; the paper's (labelled *paper*) from "
+        "`data/paper_tables.csv` (Li et al., Symmetry 2025, 17(11), 1857).",
         "",
     ]
+    claims = all_claims(df)
+    cf = claims_frame(claims)
+    atomic_write_text(out / "claims.csv", cf.to_csv(index=False))
+    written.append(out / "claims.csv")
+    counts = (
+        cf["verdict"].value_counts().reindex(list(stats.VERDICTS), fill_value=0)
+        if len(cf)
+        else None
+    )
+    sections += ["## The paper's claims, decided by paired statistics", ""]
+    if counts is not None:
+        sections += [
+            f"{len(cf)} claim rows (claims.csv): "
+            + ", ".join(f"{v} {counts[v]}" for v in stats.VERDICTS)
+            + ". Paired over trials that share a true trajectory; Wilcoxon signed-rank "
+            "(bootstrap for "
+            "the two-factor and slope effects), Holm across the comparisons of a claim, α = "
+            f"{stats.ALPHA}; "
+            "`undecided` rows say how many trials would decide them (docs/metrics.md).",
+            "",
+        ]
+        sections += [
+            f"- {c.sentence()}" for c in claims if not c.family.startswith("mismatch/")
+        ] + [""]
+    else:
+        sections += ["No runs with a table tag: no claim to decide.", ""]
     for name, fn in TABLES.items():
         md, num = fn(df)
-        atomic_write_text(out / f"{name}.md", md.to_markdown(index=False) + "\n")
+        notes = footnotes(df, name)
+        text = md.to_markdown(index=False) if not md.empty else "(no runs)"
+        atomic_write_text(out / f"{name}.md", text + "\n\n" + "\n".join(notes) + "\n")
         atomic_write_text(out / f"{name}.csv", num.to_csv(index=False))
         written += [out / f"{name}.md", out / f"{name}.csv"]
-        sections += [f"## {name.capitalize()}", "", md.to_markdown(index=False), ""]
+        sections += [f"## {name.capitalize()}", "", text, "", *notes, ""]
+    mm = [c for c in claims if c.family.startswith("mismatch/")]
+    if mm:
+        table = mismatch_table(claims)
+        knobs = sorted({c.setting for c in mm})
+        sections += [
+            "## Where does the compensation help? (`experiment=mismatch`)",
+            "",
+            f"{len(knobs)} knob settings × readings; {len(table)} of them have some γ > 0 "
+            "significantly better than γ = 0 on OSPA or d̄:",
+            "",
+            table.to_markdown(index=False) if not table.empty else "(none)",
+            "",
+        ]
+        atomic_write_text(
+            out / "mismatch.md",
+            table.to_markdown(index=False) + "\n" if not table.empty else "none\n",
+        )
+        written.append(out / "mismatch.md")
     rec = df[df["source"] != "simulator"] if "source" in df else df.iloc[0:0]
     if not rec.empty:
         md = recordings_table(rec)
         atomic_write_text(out / "recordings.md", md.to_markdown(index=False) + "\n")
         written.append(out / "recordings.md")
         sections += ["## Recordings", "", md.to_markdown(index=False), ""]
-    figs = all_figures(df, out)
+    figs = all_figures(df, out) + mismatch_figures(df, out)
     written += figs
     sections += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
-    sections += (
-        ["## The paper's claims against our runs", ""] + [f"- {c}" for c in claims(df)] + [""]
-    )
     atomic_write_text(out / "report.md", "\n".join(sections))
     written.append(out / "report.md")
     return written

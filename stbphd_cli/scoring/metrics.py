@@ -91,8 +91,12 @@ def atcd(est_first: np.ndarray, truth: np.ndarray, window: int) -> float:
 
 def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float:
     """Mean normalised estimation error squared e^T P^-1 e over steps with an estimate
-    (Bar-Shalom et al. 2001, Sec. 5.4): 3 for a consistent 3-D position estimate."""
+    (Bar-Shalom et al. 2001, Sec. 5.4): 3 for a consistent 3-D position estimate. Steps whose
+    covariance is not positive definite (a filter reporting zero uncertainty) are left out:
+    their NEES is undefined."""
     ok = np.isfinite(est_first).all(axis=1)
+    if ok.any():
+        ok[ok] = np.linalg.eigvalsh(est_cov[ok]).min(axis=1) > 0
     if not ok.any():
         return float("nan")
     e = est_first[ok] - truth[ok]

@@ -72,8 +72,15 @@ def setup(
 
 def simulate(spec: SimSpec, rngs: dict[str, np.random.Generator]) -> Truth:
     """The open-loop true trajectory (the gripper follows its plan)."""
+    return simulate_with_backend(spec, rngs)[0]
+
+
+def simulate_with_backend(
+    spec: SimSpec, rngs: dict[str, np.random.Generator]
+) -> tuple[Truth, object]:
+    """simulate, and the dynamics backend it ran on."""
     meat, plan, backend = setup(spec, rngs)
-    return read_out(meat, plan, backend.integrate(plan), substeps(spec), float(spec.tau))
+    return read_out(meat, plan, backend.integrate(plan), substeps(spec), float(spec.tau)), backend
 
 
 def integrate(backend, plan: GripperPlan, meat: MeatCut) -> Truth:

@@ -1,0 +1,5 @@
+# @package _global_
+# experiment=mismatch: one world knob on the ideal world (ft_latency_steps=4); docs/method.md §4a.
+knob: ft_latency_steps=4
+world:
+  ft_latency_steps: 4

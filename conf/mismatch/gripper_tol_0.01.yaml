@@ -1,0 +1,6 @@
+# @package _global_
+# experiment=mismatch: one world knob on the ideal world (gripper_mass_tolerance=0.01); docs/method.md §4a.
+knob: gripper_mass_tolerance=0.01
+world:
+  gripper_mass_kg: 1.0
+  gripper_mass_tolerance: 0.01
