@@ -79,6 +79,40 @@ def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
 
 
+def _missing(e) -> str:
+    """A MissingConfigException as one line: the unknown option and the available ones."""
+    group = os.path.dirname(e.missing_cfg_file or "")
+    name = os.path.basename(e.missing_cfg_file or "")
+    if group and e.options:
+        return f"{group}={name}: unknown option; available: {', '.join(sorted(e.options))}"
+    return _one_line(e)
+
+
+def check_job(cfg) -> str | None:
+    """What config.validate cannot see without the code: engine=batched on a job the
+    engine cannot batch (the one line, or None). Then the run's recording, if it has one:
+    a bad file raises RecordingError (a ValueError) naming its problem before any output
+    is written."""
+    if cfg.engine == "batched":
+        from stbphd_cli.engine import supports
+        from stbphd_cli.trial import resolve
+
+        why = supports(resolve(cfg))
+        if why:
+            return f"engine=batched: cannot run this job ({why}); use engine=auto"
+    if cfg.source.name == "recording":
+        from stbphd_cli.recordings.readers import load
+        from stbphd_cli.sim.meat import mass_and_volume
+
+        load(
+            cfg.recording,
+            float(cfg.tau),
+            mass_and_volume(cfg.meat)[0],
+            float(cfg.meat.initial_speed_cm_s),
+        )
+    return None
+
+
 def preflight(overrides: list[str], multirun: bool) -> str | None:
     """Compose and validate every job; the first problem as one line, or None. Sets
     STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
@@ -97,30 +131,69 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                     cfg = compose("config", overrides=job)
                     errors = validate(cfg)
                 except MissingConfigException as e:
-                    group = os.path.dirname(e.missing_cfg_file or "")
-                    name = os.path.basename(e.missing_cfg_file or "")
-                    if group and e.options:
-                        return (
-                            f"{group}={name}: unknown option; available: "
-                            f"{', '.join(sorted(e.options))}"
-                        )
-                    return _one_line(e)
+                    return _missing(e)
+                where = f" (job {' '.join(job)})" if multirun else ""
                 if errors:
-                    where = f" (job {' '.join(job)})" if multirun else ""
                     return "; ".join(errors) + where
-                if cfg.source.name == "recording":  # RecordingError: the file's problem, one line
-                    from stbphd_cli.recordings.readers import load
-                    from stbphd_cli.sim.meat import mass_and_volume
-
-                    load(
-                        cfg.recording,
-                        float(cfg.tau),
-                        mass_and_volume(cfg.meat)[0],
-                        float(cfg.meat.initial_speed_cm_s),
-                    )
+                problem = check_job(cfg)
+                if problem:
+                    return problem + where
     except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
         return _one_line(e)
     return None
+
+
+def run_once(overrides: list[str]) -> int:
+    """A single run (no -m) as Hydra.run does it -- compose (with the hydra node), the
+    callbacks, hydra.core.utils.run_job -- but composed once: the check (config.validate)
+    reads the very config the job runs, where hydra.main would compose twice more (to find
+    the mode, then to run)."""
+    from hydra import initialize_config_dir
+    from hydra._internal.callbacks import Callbacks
+    from hydra._internal.utils import run_and_report
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.utils import run_job
+    from hydra.errors import HydraException, MissingConfigException
+    from hydra.types import HydraContext, RunMode
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.config import validate
+    from stbphd_cli.run import task
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
+        hydra = GlobalHydra.instance().hydra
+        try:
+            cfg = hydra.compose_config(
+                "config",
+                [*overrides, "hydra.mode=RUN"],  # as hydra.main adds it
+                run_mode=RunMode.RUN,
+                with_log_configuration=True,
+            )
+            problem = "; ".join(validate(cfg)) or check_job(cfg)
+        except MissingConfigException as e:
+            problem = _missing(e)
+        except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
+            problem = _one_line(e)
+        if problem:
+            return fail(problem)
+        os.environ[TOTAL_ENV] = "1"
+        callbacks = Callbacks(cfg)
+        FAILED.clear()
+
+        def go() -> None:
+            callbacks.on_run_start(config=cfg, config_name="config")
+            ret = run_job(
+                hydra_context=HydraContext(config_loader=hydra.config_loader, callbacks=callbacks),
+                task_function=task,
+                config=cfg,
+                job_dir_key="hydra.run.dir",
+                job_subdir_key=None,
+            )
+            callbacks.on_run_end(config=cfg, config_name="config", job_return=ret)
+            _ = ret.return_value  # re-raises the job's exception
+
+        run_and_report(go)
+    return 0
 
 
 def run(argv: list[str]) -> int:
@@ -136,6 +209,9 @@ def run(argv: list[str]) -> int:
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
     launches = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion)
+    plain = not (args.config_path or args.config_name or args.config_dir)
+    if launches and plain and not args.multirun and not args.experimental_rerun:
+        return run_once(args.overrides)
     if launches:
         problem = preflight(args.overrides, args.multirun)
         if problem:

@@ -56,13 +56,22 @@ class RunSchema:
         None, gt=0, nullable=True, unit="kg", allowed="> 0 (or null to derive it from the volume)"
     )
     gamma: float = param(0.7, ge=0, le=1, doc="STB-PHD error-compensation weight")
-    seed: int = 0
-    trials: int = param(20, ge=1)
+    seed: int = param(0, ge=0, doc="the run's seed; trial t draws from SeedSequence([seed, t])")
+    trials: int = param(
+        20, ge=1, le=2**32, allowed="an integer in [1, 2^32]", doc="trials 0 .. trials-1"
+    )
     T: float = param(5.0, gt=0, unit="s", doc="tracking duration")
     tau: float = param(0.05, gt=0, unit="s", doc="sampling period")
     progress: bool = True
     tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
     knob: Optional[str] = None  # the world knob a run varies, "name=value" (conf/mismatch/)
+    engine: str = param(
+        "auto",
+        choices=("auto", "batched", "per_trial"),
+        doc="auto: the batched engine where it applies (engine.supports), else trial by trial; "
+        "the numbers are the same",
+    )
+    chunk: int = param(1024, ge=1, doc="trials per batch of the engine (memory ~ 60 kB a trial)")
     force: bool = False  # re-run sweep jobs that are already complete
     fail_fast: bool = False  # stop a sweep at its first failed job
 

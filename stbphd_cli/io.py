@@ -39,13 +39,7 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
-def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
-    """`df` to `path` atomically, with the config, its hash and the package version in the
-    Parquet metadata (stbphd.config, stbphd.config_hash, stbphd.version)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    table = pa.Table.from_pandas(df, preserve_index=False)
+def _with_config(table, config_yaml: str, config_hash: str):
     meta = dict(table.schema.metadata or {})
     meta.update(
         {
@@ -54,8 +48,71 @@ def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: s
             b"stbphd.version": __version__.encode(),
         }
     )
-    table = table.replace_schema_metadata(meta)
+    return table.replace_schema_metadata(meta)
+
+
+def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
+    """`df` to `path` atomically, with the config, its hash and the package version in the
+    Parquet metadata (stbphd.config, stbphd.config_hash, stbphd.version)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = _with_config(pa.Table.from_pandas(df, preserve_index=False), config_yaml, config_hash)
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+class ParquetChunks:
+    """A Parquet file written chunk by chunk (one row group each) into a temporary sibling,
+    renamed to `path` by close(); abort() (or an exception inside `with`) removes it, so a
+    failed run leaves no half-written file. The metadata as write_parquet's."""
+
+    def __init__(self, path: Path, config_yaml: str, config_hash: str):
+        self.path = Path(path)
+        self.meta = (config_yaml, config_hash)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(
+            prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent
+        )
+        os.close(fd)
+        self.writer = None
+        self.schema = None
+
+    def write(self, df: pd.DataFrame) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        if self.writer is None:
+            table = _with_config(pa.Table.from_pandas(df, preserve_index=False), *self.meta)
+            self.schema = table.schema
+            # dictionary encoding only where values repeat (counters and flags): on the float
+            # columns it costs a third of the writing time and saves nothing
+            low = [f.name for f in self.schema if not pa.types.is_floating(f.type)]
+            self.writer = pq.ParquetWriter(self.tmp, self.schema, use_dictionary=low)
+        else:
+            table = pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
+        self.writer.write_table(table)
+
+    def close(self) -> Path:
+        if self.writer is None:
+            raise ValueError(f"{self.path}: no rows written")
+        self.writer.close()
+        os.chmod(self.tmp, 0o666 & ~UMASK)
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+        Path(self.tmp).unlink(missing_ok=True)
+
+    def __enter__(self) -> "ParquetChunks":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 def read_metadata(path: Path) -> dict[str, str]:

@@ -16,14 +16,14 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from stbphd_cli import sweep
+from stbphd_cli import engine, results, sweep
 from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
-from stbphd_cli.io import write_parquet
+from stbphd_cli.io import ParquetChunks, write_parquet
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.sim.meat import mass_and_volume
-from stbphd_cli.trial import TrialSpec, resolve, run_trial
+from stbphd_cli.trial import TrialSpec, resolve, run_trial, trial_arrays
 
 log = logging.getLogger("stbphd")
 
@@ -75,52 +75,27 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
     }
 
 
-def step_frame(trial: int, truth, meas, trace, per_step: dict[str, np.ndarray]) -> pd.DataFrame:
-    """One row per step of one trial; positions in metres, force in N."""
-    n = meas.available.size
-    cols: dict[str, np.ndarray] = {
-        "trial": np.full(n, trial),
-        "step": np.arange(1, n + 1),
-        "t": truth.t[1:],
-    }
-    first_obs = meas.obs[:, 0, :]
-    for name, arr, unit in (
-        ("true", truth.cog[1:], "m"),
-        ("ref", trace.ref, "m"),
-        ("obs", first_obs, "m"),
-        ("est", trace.first, "m"),
-        ("grip", truth.grip[1:], "m"),
-        ("force", meas.force, "n"),
-        ("force_true", truth.force, "n"),
-        ("torque", meas.torque, "nm"),
-    ):
-        for i, ax in enumerate("xyz"):
-            cols[f"{name}_{ax}_{unit}"] = arr[:, i]
-    cols.update(
-        {
-            "n_obs": meas.n_obs,
-            "n_est": trace.n_est,
-            "available": meas.available,
-            "detected": meas.detected,
-            "kl": trace.kl,
-            "compensated": trace.compensated,
-            "cov_trace_m2": np.trace(trace.est_cov, axis1=1, axis2=2),
-            **per_step,
-        }
-    )
-    return pd.DataFrame(cols)
-
-
-def warm_up(spec: TrialSpec) -> None:
-    """One throw-away trial of the job's filter: it loads the compiled kernels, so that no
-    timed trial includes JIT loading. It runs on the cheap point-mass simulator whatever the
-    job's dynamics or source (the filter's kernels are the same), with a zero KL threshold so
-    that STB-PHD's compensation path runs too."""
+def warm_up(spec: TrialSpec, job=None) -> None:
+    """One throw-away trial of the job's filter, scored: it loads the compiled kernels, so
+    that no timed trial includes JIT loading. It runs on the cheap point-mass simulator
+    whatever the job's dynamics or source (the filter's kernels are the same), with a zero
+    KL threshold so that STB-PHD's compensation path runs too; through the engine when the
+    job uses it. On a cold cache the engine's filter compiles in a second process
+    (engine.compile_filter) while this one compiles the simulator and the metrics."""
     cache = os.environ.get("NUMBA_CACHE_DIR")
-    if cache and not any(Path(cache).rglob("*.nbi")):
-        log.info(
-            "first use of this version: numba compiles the filter kernels (~1-2 min, cached after)"
-        )
+    cold = bool(cache) and not any(Path(cache).rglob("*.nbi"))
+    if cold:
+        log.info("first use of this version: numba compiles the kernels (~12 s, cached after)")
+    if job is not None:
+        first = np.array([0])
+        if cold:
+            helper = engine.compile_filter_elsewhere(spec)
+            results.score(
+                engine.run_chunk(job, first, engine.no_filter), spec.tau, spec.metrics, spec.grasp
+            )
+            helper.wait()
+        results.score(engine.run_chunk(job, first), spec.tau, spec.metrics, spec.grasp)
+        return
     filt = spec.filter
     if hasattr(filt, "kl_threshold"):
         filt = dataclasses.replace(filt, kl_threshold=0.0)
@@ -136,33 +111,61 @@ def warm_up(spec: TrialSpec) -> None:
     )
 
 
+def choose_engine(cfg: DictConfig, spec: TrialSpec):
+    """The engine's Job if this job runs batched (engine=auto where it applies, or
+    engine=batched, which refuses a job it cannot run), else None."""
+    why = engine.supports(spec)
+    if cfg.engine == "per_trial":
+        return None
+    if why is not None:
+        if cfg.engine == "batched":
+            raise ValueError(f"engine=batched cannot run this job: {why}")
+        log.info("trial by trial: %s", why)
+        return None
+    return engine.prepare(spec)
+
+
+def chunks(n: int, size: int, job) -> list[np.ndarray]:
+    """The trial numbers in chunks: of `size` for the engine, of one trial otherwise."""
+    step = size if job is not None else 1
+    return [np.arange(i, min(n, i + step)) for i in range(0, n, step)]
+
+
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
-    """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary."""
+    """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary.
+    Trials run in chunks (batched, or one by one) and trials.parquet is written chunk by
+    chunk, so memory stays bounded for any trial count."""
     console = console or Console(stderr=True)
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), sweep.job_hash(cfg)
-    steps, rows = [], []
     spec = resolve(cfg)
-    warm_up(spec)
+    job = choose_engine(cfg, spec)
+    warm_up(spec, job)
     keys = job_keys(cfg, 0)
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        disable=not cfg.progress,
-        transient=True,
-    ) as bar:
+    tau = float(spec.tau)
+    summaries = []
+    with (
+        Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+            disable=not cfg.progress,
+            transient=True,
+        ) as bar,
+        ParquetChunks(out_dir / "trials.parquet", config_yaml, digest) as steps,
+    ):
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
-        for trial in range(int(cfg.trials)):
-            truth, meas, trace, summary, per_step = run_trial(spec, trial)
-            steps.append(step_frame(trial, truth, meas, trace, per_step))
-            rows.append({**keys, "trial": trial, **summary})
-            bar.advance(task)
-    summary_df = pd.DataFrame(rows)
-    write_parquet(
-        pd.concat(steps, ignore_index=True), out_dir / "trials.parquet", config_yaml, digest
-    )
+        for trials in chunks(int(cfg.trials), int(cfg.chunk), job):
+            if job is not None:
+                arrays = engine.run_chunk(job, trials)
+            else:
+                arrays = results.concat([trial_arrays(spec, int(t))[0] for t in trials])
+            summary, per_step = results.score(arrays, tau, spec.metrics, spec.grasp)
+            steps.write(pd.DataFrame(results.step_columns(arrays, per_step)))
+            summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
+            bar.advance(task, len(trials))
+        summary_df = pd.concat(summaries, ignore_index=True)
     write_parquet(summary_df, out_dir / "summary.parquet", config_yaml, digest)
     return summary_df
 

@@ -68,3 +68,69 @@ def control_input(force: np.ndarray, mass: float) -> np.ndarray:
     """u = F_grasp / M + g (paper Section 3.1), the acceleration the force implies:
     force (..., 3) in N -> (..., 3) in m/s^2."""
     return force / mass + GRAVITY
+
+
+@dataclass(frozen=True)
+class MeasurementBatch:
+    """The measurement streams of B trials of N steps, observations in a flat layout (no
+    padding to the largest set): force, torque (B, N, 3); obs (K, 3) every observation, step
+    k of trial b owning rows off[b, k] : off[b, k + 1] (off (B, N + 1), int64); available,
+    detected (B, N) as in Measurements."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    obs: np.ndarray
+    off: np.ndarray
+    available: np.ndarray
+    detected: np.ndarray
+
+    @property
+    def n_obs(self) -> np.ndarray:
+        """(B, N) observations per step."""
+        return np.diff(self.off, axis=1)
+
+    @classmethod
+    def of(cls, meas: Measurements) -> "MeasurementBatch":
+        """One trial's padded stream as a batch of one."""
+        n_obs = np.asarray(meas.n_obs, dtype=np.int64)
+        real = np.arange(meas.obs.shape[1])[None, :] < n_obs[:, None]
+        off = np.concatenate([[0], np.cumsum(n_obs)])[None, :]
+        return cls(
+            meas.force[None],
+            meas.torque[None],
+            np.ascontiguousarray(meas.obs[real]),
+            off.astype(np.int64),
+            meas.available[None],
+            meas.detected[None],
+        )
+
+    def first_obs(self) -> np.ndarray:
+        """The first observation of every step (B, N, 3), NaN where there is none."""
+        out = np.full(self.force.shape, np.nan)
+        has = self.n_obs > 0
+        out[has] = self.obs[self.off[:, :-1][has]]
+        return out
+
+    def trial(self, b: int) -> Measurements:
+        """Trial b as padded Measurements (observation sets padded to the largest)."""
+        n_obs = self.n_obs[b]
+        width = max(1, int(n_obs.max()) if n_obs.size else 1)
+        obs = np.full((n_obs.size, width, 3), np.nan)
+        rows = np.arange(width)[None, :] < n_obs[:, None]
+        obs[rows] = self.obs[self.off[b, 0] : self.off[b, -1]]
+        return Measurements(
+            self.force[b], self.torque[b], obs, n_obs, self.available[b], self.detected[b]
+        )
+
+    @staticmethod
+    def concat(batches: list["MeasurementBatch"]) -> "MeasurementBatch":
+        """The trials of several batches, in order, as one batch."""
+        base = np.cumsum([0] + [b.obs.shape[0] for b in batches[:-1]])
+        return MeasurementBatch(
+            np.concatenate([b.force for b in batches]),
+            np.concatenate([b.torque for b in batches]),
+            np.concatenate([b.obs for b in batches]),
+            np.concatenate([b.off - b.off[0, 0] + s for b, s in zip(batches, base, strict=True)]),
+            np.concatenate([b.available for b in batches]),
+            np.concatenate([b.detected for b in batches]),
+        )

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
+from stbphd_cli import results
 from stbphd_cli.config import SourceParams, resolve_section
 from stbphd_cli.filters import Trace, collect, run_filter
 from stbphd_cli.filters.common import prior_cov
@@ -21,7 +22,7 @@ from stbphd_cli.plugins import load_plugins
 from stbphd_cli.recordings import readers
 from stbphd_cli.recordings.readers import RecordingParams
 from stbphd_cli.registry import CONTROLLERS, FILTERS
-from stbphd_cli.scoring import grasp, metrics
+from stbphd_cli.results import TrialArrays
 from stbphd_cli.scoring.grasp import GraspParams
 from stbphd_cli.scoring.metrics import MetricsParams
 from stbphd_cli.sim import world as worlds
@@ -32,7 +33,7 @@ from stbphd_cli.sim.meat import build_meat, mass_and_volume
 from stbphd_cli.sim.scenario import SimSpec, simulate_with_backend, trial_rngs
 from stbphd_cli.sim.sensors import obs_covariance, sense
 from stbphd_cli.streams import Measurements, Truth
-from stbphd_cli.units import from_cm, to_cm
+from stbphd_cli.units import from_cm
 
 load_plugins()
 
@@ -158,11 +159,11 @@ def recorded_scenario(spec: TrialSpec, rngs) -> tuple[Truth, Measurements, np.nd
     return truth, rec.meas, rec.prior
 
 
-def run_trial(
+def trial_arrays(
     spec: DictConfig | TrialSpec, trial: int
-) -> tuple[Truth, Measurements, Trace, dict, dict]:
-    """Returns the truth, the measurements, the filter trace, the summary metrics and the
-    per-step metrics of trial `trial`."""
+) -> tuple[TrialArrays, Truth, Measurements, Trace]:
+    """Trial `trial` run one at a time: its outputs as TrialArrays of one (results.py), and
+    the truth, the measurements and the filter trace."""
     spec = resolve(spec)
     rngs = trial_rngs(spec.seed, trial)
     tau = float(spec.tau)
@@ -203,84 +204,25 @@ def run_trial(
             meas = sense(truth, spec.sensor, spec.dropout, rngs, world, draws, tau)
             m0, P0 = prior(spec, truth, rngs["filter"])
             trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
-    mc = spec.metrics
-    summary, per_step = metrics.summarize(
-        trace.est,
-        trace.n_est,
-        trace.est_cov,
-        truth.cog[1:],
-        from_cm(float(mc.ospa_c_cm)),
-        float(mc.ospa_p),
-        int(mc.atcd_window),
+    graded = spec.source.name == "simulator"
+    arrays = results.from_trial(
+        trial, truth, meas, trace, m0, model.mass, cog_seconds, tilts, rates, graded
     )
-    n = meas.available.size
-    if spec.source.name == "simulator":
-        g, g_steps = grasp.outcome(
-            truth.t,
-            truth.cog,
-            truth.vel,
-            truth.grip,
-            truth.grip_vel,
-            truth.mass,
-            truth.claws,
-            float(spec.tau),
-            spec.grasp,
-        )
-    else:  # a recording has no true gripper-relative state to judge the grasp by
-        g = {k: float("nan") for k in ("tc_time_s", "peak_moment_nm", "friction_capacity_nm")}
-        g.update(success=False, slipped=False)
-        g_steps = {"moment_nm": np.full(n + 1, np.nan), "slipped": np.zeros(n + 1, dtype=bool)}
-    summary.update(g)
-    summary["correction_effort_deg"] = float(np.degrees(np.abs(rates).sum() * float(spec.tau)))
-    per_step.update(
-        {
-            "moment_nm": g_steps["moment_nm"][1:],
-            "slipped": g_steps["slipped"][1:],
-            "tilt_x_deg": np.degrees(tilts[:, 0]),
-            "tilt_y_deg": np.degrees(tilts[:, 1]),
-            "tilt_rate_x_deg_s": np.degrees(rates[:, 0]),
-            "tilt_rate_y_deg_s": np.degrees(rates[:, 1]),
-        }
-    )
-    ref_err = np.linalg.norm(trace.ref - truth.cog[1:], axis=1)
-    summary.update(
-        {
-            "has_truth": bool(np.isfinite(truth.cog[1:]).all(axis=1).any()),
-            "ref_error_cm": to_cm(float(np.nanmean(ref_err)))
-            if np.isfinite(ref_err).any()
-            else float("nan"),
-            "obs_error_cm": to_cm(_obs_error(meas, truth)),
-            "loss_fraction": float(1.0 - meas.available.mean()),
-            "compensated_fraction": float(trace.compensated.mean()),
-            "comp_time_s": trace.seconds,
-            "cog_time_s": cog_seconds,
-            "comp_time_per_step_us": trace.seconds / n * 1e6,
-            "mass_kg": truth.mass,
-            "filter_mass_kg": model.mass,
-            "volume_m3": truth.volume,
-            "steps": n,
-            **{
-                f"true_start_{a}_cm": to_cm(float(v))
-                for a, v in zip("xyz", truth.cog[0], strict=True)
-            },
-            **{
-                f"true_end_{a}_cm": to_cm(float(v))
-                for a, v in zip("xyz", truth.cog[-1], strict=True)
-            },
-            **{
-                f"prior_{k}": float(v)
-                for k, v in zip(
-                    ("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"), m0, strict=True
-                )
-            },
-        }
-    )
-    return truth, meas, trace, summary, per_step
+    return arrays, truth, meas, trace
 
 
-def _obs_error(meas: Measurements, truth: Truth) -> float:
-    """Mean distance of the true-target observations (raw sensor quality, for reference)."""
-    ok = meas.available & meas.detected & np.isfinite(truth.cog[1:]).all(axis=1)
-    if not ok.any():
-        return float("nan")
-    return float(np.linalg.norm(meas.obs[ok, 0] - truth.cog[1:][ok], axis=1).mean())
+def run_trial(
+    spec: DictConfig | TrialSpec, trial: int
+) -> tuple[Truth, Measurements, Trace, dict, dict]:
+    """Returns the truth, the measurements, the filter trace, the summary metrics and the
+    per-step metrics of trial `trial` (results.score of the trial alone)."""
+    spec = resolve(spec)
+    arrays, truth, meas, trace = trial_arrays(spec, trial)
+    summary, per_step = results.score(arrays, float(spec.tau), spec.metrics, spec.grasp)
+    return (
+        truth,
+        meas,
+        trace,
+        {k: v[0].item() for k, v in summary.items()},
+        {k: v[0] for k, v in per_step.items()},
+    )

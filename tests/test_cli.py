@@ -84,10 +84,14 @@ def test_same_command_gives_identical_data(tmp_path):
         ),
         ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
         ("loss=abc", "loss=abc"),
+        ("seed=-1", "seed=-1: must be >= 0"),
+        ("engine=fast", "engine='fast': must be auto, batched or per_trial"),
+        ("engine=batched filter=lmb", "engine=batched: cannot run this job (filter=lmb has no"),
+        ("chunk=0", "chunk=0: must be >= 1"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_run_dir(tmp_path, arg, needle):
-    r = stbphd("run", arg, cwd=tmp_path)
+    r = stbphd("run", *arg.split(), cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr

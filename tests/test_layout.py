@@ -59,8 +59,11 @@ BASE = {
     "stbphd_cli.streams",
     "stbphd_cli.io",
     "stbphd_cli.cache",
+    "stbphd_cli.jit",
 }
 TOP = {
+    "stbphd_cli.engine",
+    "stbphd_cli.results",
     "stbphd_cli.config",
     "stbphd_cli.trial",
     "stbphd_cli.run",

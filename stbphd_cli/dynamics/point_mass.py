@@ -93,17 +93,8 @@ class PointMass:
     def build(
         cls, params, meat: MeatCut, plan: GripperPlan, tau: float, rng: np.random.Generator
     ) -> "PointMass":
-        M = meat.mass
-        k = M * (2 * np.pi * params.grip_freq_hz) ** 2
-        c = 2 * params.grip_damping_ratio * np.sqrt(k * M)
-        J = int(params.disturbance_modes)
-        d = rng.normal(size=(J, 3))
-        d[:, 2] *= params.disturbance_vertical
-        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
-        amp = d * (M * G * params.disturbance_rel)
-        lo, hi = params.disturbance_freq_hz
-        freq = rng.uniform(lo, hi, size=J)
-        phase = rng.uniform(0, 2 * np.pi, size=J)
+        k, c = compliance(params, meat.mass)
+        amp, freq, phase = draw_disturbance(params, meat.mass, rng)
         return cls(meat, tau, k, c, meat.cog0 - plan.p[0], amp, freq, phase)
 
     def init(self, plan: GripperPlan) -> PointMassState:
@@ -117,9 +108,7 @@ class PointMass:
     def disturbance_series(self, n: int) -> np.ndarray:
         """F_d at the n step times t_j = t_(j-1) + tau (as `step` accumulates them): (n, 3),
         row j equal to disturbance(t_j) bit for bit (the same operations, row by row)."""
-        t = np.concatenate([[0.0], np.cumsum(np.full(n - 1, self.tau))]) if n else np.zeros(0)
-        s = np.sin(2 * np.pi * self.freq * t[:, None] + self.phase) - np.sin(self.phase)
-        return s @ self.amp
+        return disturbance_series(self.amp, self.freq, self.phase, step_times(n, self.tau))
 
     def cog_seconds(self, steps: int) -> float:
         """The time a per-element CoG computation takes over `steps` steps: none here, the
@@ -181,6 +170,39 @@ class PointMass:
         v = s.v + tau * a
         torque = np.cross(s.r - plan.p[s.k], F)
         return PointMassState(s.k + 1, s.t + tau, r, v, F, torque)
+
+
+def compliance(params: PointMassParams, M: float) -> tuple[float, float]:
+    """k = M (2 pi f)^2 and c = 2 zeta sqrt(k M) of the claws."""
+    k = M * (2 * np.pi * params.grip_freq_hz) ** 2
+    return k, 2 * params.grip_damping_ratio * np.sqrt(k * M)
+
+
+def draw_disturbance(
+    params: PointMassParams, M: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A trial's disturbance modes: amplitudes A_j (J, 3) in N (mostly lateral directions
+    of norm M |g| eps), frequencies f_j (J,) Hz and phases (J,)."""
+    J = int(params.disturbance_modes)
+    d = rng.normal(size=(J, 3))
+    d[:, 2] *= params.disturbance_vertical
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    amp = d * (M * G * params.disturbance_rel)
+    lo, hi = params.disturbance_freq_hz
+    freq = rng.uniform(lo, hi, size=J)
+    phase = rng.uniform(0, 2 * np.pi, size=J)
+    return amp, freq, phase
+
+
+def step_times(n: int, tau: float) -> np.ndarray:
+    """t_j = t_(j-1) + tau from 0, accumulated as `step` does: (n,)."""
+    return np.concatenate([[0.0], np.cumsum(np.full(n - 1, tau))]) if n else np.zeros(0)
+
+
+def disturbance_series(amp, freq, phase, t: np.ndarray) -> np.ndarray:
+    """F_d(t) = sum_j A_j (sin(2 pi f_j t + phi_j) - sin phi_j) at the times t (n,): (n, 3)."""
+    s = np.sin(2 * np.pi * freq * t[:, None] + phase) - np.sin(phase)
+    return s @ amp
 
 
 def integrate_batch(M, k, c, tau, a_mg, p_hold, v_p, D, r0, v0):

@@ -57,6 +57,30 @@ class StreamOutput:
     compensated: np.ndarray
     ref: np.ndarray
 
+    @classmethod
+    def empty(cls, B: int, N: int, slots: int) -> "StreamOutput":
+        """B trials of N steps with no estimate (NaN, zero counts), typed as a batched
+        filter's outputs are."""
+        return cls(
+            np.full((B, N, slots, 3), np.nan),
+            np.zeros((B, N), dtype=np.int64),
+            np.full((B, N, 3, 3), np.nan),
+            np.full((B, N), np.nan),
+            np.zeros((B, N), dtype=np.bool_),
+            np.full((B, N, 3), np.nan),
+        )
+
+    def row(self, b: int) -> "StreamOutput":
+        """Trial b of a batched output (every array with a leading trial axis)."""
+        return StreamOutput(
+            self.est[b],
+            self.n_est[b],
+            self.est_cov[b],
+            self.kl[b],
+            self.compensated[b],
+            self.ref[b],
+        )
+
 
 @dataclass(frozen=True)
 class Trace(StreamOutput):

@@ -303,6 +303,23 @@ def mahalanobis2_chol(L: np.ndarray, x: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def heaviest_first(w, n, order):
+    """order[:n] = the indices of w[:n] by decreasing weight, ties in index order: a stable
+    insertion sort (the order numba's np.argsort(-w) gives below 16 elements, and its
+    mergesort always), allocation-free and quick to compile."""
+    for i in range(n):
+        order[i] = i
+    for i in range(1, n):
+        r = order[i]
+        v = w[r]
+        j = i
+        while j > 0 and v > w[order[j - 1]]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = r
+
+
+@njit(cache=True)
 def reduce_mixture(w, m, P, prune, merge, cap):
     """The compiled kernel of prune_merge_cap (Vo & Ma 2006, Table II) on the arrays of a
     mixture: w (J,), m (J, n), P (J, n, n) -> (w, m, P) reduced, heaviest first."""
@@ -353,7 +370,9 @@ def reduce_mixture(w, m, P, prune, merge, cap):
                 out_P[k, a, c] = v
                 out_P[k, c, a] = v
         k += 1
-    order = np.argsort(-out_w[:k])[:cap]
+    order = np.empty(k, dtype=np.int64)
+    heaviest_first(out_w, k, order)
+    order = order[:cap]
     return out_w[order], out_m[order], out_P[order]
 
 

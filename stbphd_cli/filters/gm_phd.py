@@ -15,9 +15,11 @@ A lost F/T step (no control, no observations) is missing data, not a missed dete
 control is held from the last sample, Q_miss = sigma_miss^2 B B^T is added to every
 predicted covariance (Algorithm 1, line 12) and the prediction is carried forward.
 
-Code: one compiled step kernel (`phd_step`: predict, update, prune/merge/cap) serves
-both `GmPhd.step` (Python, one step at a time: the closed loop) and `GmPhd.run` (a compiled
-loop over a whole stream: what run_filter uses); the two give identical numbers (tested).
+Code: a compiled step kernel (`phd_step`: predict, update, prune/merge/cap) serves
+`GmPhd.step` (Python, one step at a time: the closed loop); `GmPhd.run` and `run_batch`
+run whole streams of one or many trials in the compiled, allocation-free kernels of
+kernels.py, the same arithmetic for the CoG model's structure; the two give identical
+numbers (tested).
 """
 
 from __future__ import annotations
@@ -39,9 +41,10 @@ from stbphd_cli.filters.gaussian import (
     prune_merge_cap,
     reduce_mixture,
 )
+from stbphd_cli.filters.kernels import PhdBatchKernel, phd_run, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import Measurements
+from stbphd_cli.streams import MeasurementBatch, Measurements
 
 
 @dataclass
@@ -115,33 +118,6 @@ def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R):
         w, m, P = gm_phd_update(w, m, P, Z, k.H, R, k.p_detect, k.kappa)
     w, m, P = reduce_mixture(w, m, P, k.prune, k.merge, k.cap)
     return w, m, P, u_eff, anchor
-
-
-@njit(cache=True)
-def write_estimate(k, w, m, P, extract, est, n_est, est_cov):
-    """Row k of the stream outputs: components with w > extract (heaviest first) and the
-    position covariance of the heaviest (left NaN if none)."""
-    n = 0
-    for j in range(w.shape[0]):
-        if w[j] > extract and n < est.shape[1]:
-            est[k, n] = m[j, :3]
-            n += 1
-    n_est[k] = n
-    if n:
-        est_cov[k] = P[0, :3, :3]
-
-
-def stream_outputs(n: int, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """NaN-filled est (n, cap, 3), n_est (n,), est_cov (n, 3, 3) for a compiled stream loop."""
-    return np.full((n, cap, 3), np.nan), np.zeros(n, dtype=np.int64), np.full((n, 3, 3), np.nan)
-
-
-@njit(cache=True)
-def _phd_stream(w, m, P, last_u, anchor, u_all, avail, obs, n_obs, k, est, n_est, est_cov):
-    for t in range(avail.shape[0]):
-        Z = obs[t, : n_obs[t]].copy()
-        w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u_all[t], avail[t], Z, k, k.R)
-        write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("gm_phd")
@@ -277,6 +253,68 @@ class GmPhd(FilterBase):
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)
 
+    def batch_kernel(self, **stb) -> PhdBatchKernel:
+        """The constants of the compiled stream (kernels.py); `stb` STB-PHD's own."""
+        mdl, sm = self.model, structured(self.model)
+        extra = dict(
+            stb=False,
+            gamma=0.0,
+            kl_threshold=0.0,
+            window=1,
+            one_step=False,
+            floor=0.0,
+            pseudo=False,
+            likelihood=False,
+            reweight=False,
+        )
+        extra.update(stb)
+        return PhdBatchKernel(
+            *sm,
+            mdl.R,
+            self.birth_cov,
+            self.p_survival,
+            self.p_detect,
+            self.kappa,
+            self.birth_weight,
+            self.prune_threshold,
+            self.merge_threshold,
+            self.extract_threshold,
+            self.max_components,
+            **extra,
+        )
+
+    def reference_start(self, m0: np.ndarray) -> np.ndarray:
+        """Where a physics reference would start: the prior mean (B, 6) (GM-PHD has none)."""
+        return m0
+
+    def run_batch(
+        self,
+        u: np.ndarray,
+        batch: MeasurementBatch,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        Q: np.ndarray | None = None,
+        Q_lost: np.ndarray | None = None,
+        slots: int | None = None,
+    ) -> StreamOutput:
+        """B whole streams in one compiled, parallel call (kernels.phd_streams, the
+        arithmetic of `step`): u (B, N, 3), m0 (B, 6), P0 (6, 6), the process noise Q and
+        Q_lost (B, 6, 6) if the trials' filter masses differ (default: this filter's);
+        `slots` estimates kept per step (default max_components; a trial needing more is
+        re-run with all). Returns a StreamOutput with a leading trial axis."""
+        return run_phd_batch(
+            self,
+            self.batch_kernel(),
+            u,
+            batch,
+            m0,
+            P0,
+            Q,
+            Q_lost,
+            self.reference_start(m0),
+            slots,
+        )
+
     def run(
         self,
         u: np.ndarray,
@@ -285,31 +323,40 @@ class GmPhd(FilterBase):
         P0: np.ndarray,
         rng: np.random.Generator | None = None,
     ) -> StreamOutput:
-        """The whole stream in one compiled loop over phd_step (the kernel `step` calls, so
-        the two give the same numbers; tested)."""
-        n = meas.available.shape[0]
-        s = self.init(m0, P0)
-        est, n_est, est_cov = stream_outputs(n, self.max_components)
-        _phd_stream(
-            s.gm.weights,
-            s.gm.means,
-            s.gm.covs,
-            s.last_u,
-            s.anchor,
-            u,
-            meas.available,
-            meas.obs,
-            np.asarray(meas.n_obs, dtype=np.int64),
-            self.kernel,
-            est,
-            n_est,
-            est_cov,
-        )
-        return StreamOutput(
-            est,
-            n_est,
-            est_cov,
-            np.full(n, np.nan),
-            np.zeros(n, dtype=bool),
-            np.full((n, 3), np.nan),
-        )
+        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
+        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)
+
+
+def run_phd_batch(
+    phd: GmPhd,
+    k: PhdBatchKernel,
+    u: np.ndarray,
+    batch: MeasurementBatch,
+    m0: np.ndarray,
+    P0: np.ndarray,
+    Q: np.ndarray | None,
+    Q_lost: np.ndarray | None,
+    ref0: np.ndarray,
+    slots: int | None,
+) -> StreamOutput:
+    """kernels.phd_run on B trials of `phd`'s model with the stream constants k."""
+    B = u.shape[0]
+    Q = np.broadcast_to(phd.model.Q, (B, 6, 6)) if Q is None else Q
+    Q_lost = np.broadcast_to(phd.Q_lost, (B, 6, 6)) if Q_lost is None else Q_lost
+    c = np.ascontiguousarray
+    out = phd_run(
+        k,
+        c(u),
+        c(batch.available),
+        batch.obs,
+        batch.off,
+        c(m0),
+        c(P0),
+        c(Q),
+        c(Q_lost),
+        c(ref0),
+        k.cap if slots is None else min(int(slots), k.cap),
+    )
+    return StreamOutput(
+        out["est"], out["n_est"], out["est_cov"], out["kl"], out["fired"], out["refs"]
+    )

@@ -1,7 +1,7 @@
 """Sanity baselines: single-Gaussian filters with the force as control input.
 
-- `kf`: the Kalman filter, through filterpy's pure `predict` / `update` functions (Joseph
-  form), i.e. an independent implementation of the same Gaussian algebra as gm_phd.
+- `kf`: the Kalman filter (Joseph form), compiled (kernels.kf_streams) and batched over
+  trials like gm_phd; filterpy's KalmanFilter is its independent oracle in the tests.
 - `ukf`: the unscented Kalman filter (Julier & Uhlmann 2004) with filterpy's Merwe scaled
   sigma points and unscented transform. The CoG model is linear, so the UKF equals the KF up
   to rounding; it is here because a reader expects it.
@@ -21,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import NAN3, FilterBase, StepOutput
+from stbphd_cli.filters import NAN3, FilterBase, StepOutput, StreamOutput
 from stbphd_cli.filters.common import (
     SingleParams,
     gate_field,
@@ -30,14 +30,16 @@ from stbphd_cli.filters.common import (
     nearest_in_gate,
 )
 from stbphd_cli.filters.gaussian import kf_predict
+from stbphd_cli.filters.kernels import KfBatchKernel, kf_run, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
+from stbphd_cli.streams import MeasurementBatch
 
 
 @dataclass
 class KfParams(SingleParams):
     name: str = "kf"
-    family: str = "Kalman filter (filterpy) with force control input; nearest-neighbour gating"
+    family: str = "Kalman filter with force control input; nearest-neighbour gating"
     gate_prob: float = gate_field(0.999)
 
 
@@ -103,28 +105,80 @@ class SingleGaussian(FilterBase):
         return m, P
 
 
+@dataclass(frozen=True)
+class CompiledGaussian(SingleGaussian):
+    """A single Gaussian whose step, run and run_batch are the compiled kernel
+    (kernels.kf_streams): predict with F, B and Q of the shared model, then, if UPDATES, the
+    Kalman update with the gated nearest observation."""
+
+    UPDATES: ClassVar[bool] = False
+
+    def batch_kernel(self) -> KfBatchKernel:
+        sm = structured(self.model)
+        return KfBatchKernel(sm.tau, sm.b_pos, sm.b_vel, self.model.R, self.gate, self.UPDATES)
+
+    def _kernel_run(self, u, batch, m0, P0, Q, Q_lost, u_prev):
+        B = u.shape[0]
+        Q = np.broadcast_to(self.model.Q, (B, 6, 6)) if Q is None else Q
+        Q_lost = (
+            np.broadcast_to(self.model.Q + self.Q_missing, (B, 6, 6)) if Q_lost is None else Q_lost
+        )
+        c = np.ascontiguousarray
+        return kf_run(
+            self.batch_kernel(),
+            c(u),
+            c(batch.available),
+            batch.obs,
+            batch.off,
+            c(m0),
+            c(P0),
+            c(Q),
+            c(Q_lost),
+            np.zeros((B, 3)) if u_prev is None else c(u_prev),
+        )
+
+    def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
+        """B whole streams in one compiled call (see GmPhd.run_batch)."""
+        out = self._kernel_run(u, batch, m0, P0, Q, Q_lost, None)
+        B, N = batch.available.shape
+        return StreamOutput(
+            out["est"],
+            out["n_est"],
+            out["est_cov"],
+            np.full((B, N), np.nan),
+            np.zeros((B, N), dtype=bool),
+            np.full((B, N, 3), np.nan),
+        )
+
+    def run(self, u, meas, m0, P0, rng=None) -> StreamOutput:
+        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
+        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)
+
+    def step(self, s: GaussState, u: np.ndarray | None, Z: np.ndarray):
+        """One step: the kernel on a one-step stream from the state."""
+        Z = np.asarray(Z, dtype=float).reshape(-1, 3)
+        have = u is not None
+        batch = MeasurementBatch(
+            np.zeros((1, 1, 3)),
+            np.zeros((1, 1, 3)),
+            np.ascontiguousarray(Z),
+            np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+            np.array([[have]]),
+            np.array([[Z.shape[0] > 0]]),
+        )
+        uu = (u if have else s.last_u).reshape(1, 1, 3)
+        out = self._kernel_run(uu, batch, s.m[None], s.P, None, None, s.last_u[None])
+        m, P = out["m_end"][0], out["P_end"][0]
+        return GaussState(m, P, uu[0, 0].copy()), StepOutput(
+            m[None, :3], P[:3, :3], np.nan, False, NAN3
+        )
+
+
 @FILTERS.register("kf")
 @dataclass(frozen=True)
-class Kf(SingleGaussian):
+class Kf(CompiledGaussian):
     Params: ClassVar[type] = KfParams
-
-    def predict(self, m, P, u, Q):
-        """x' = F x + B u, P' = F P F^T + Q (filterpy.kalman.predict)."""
-        from filterpy.kalman import predict
-
-        mdl = self.model
-        return predict(m, P, F=mdl.F, Q=Q, u=u, B=mdl.B)
-
-    def update(self, m, P, Z):
-        """Kalman update with the gated nearest observation (filterpy.kalman.update, Joseph)."""
-        mdl = self.model
-        z = nearest_in_gate(Z, mdl.H @ m, mdl.H @ P @ mdl.H.T + mdl.R, self.gate)
-        if z is None:
-            return m, P
-        from filterpy.kalman import update
-
-        m, P = update(m, P, z, mdl.R, mdl.H)
-        return m, 0.5 * (P + P.T)
+    UPDATES: ClassVar[bool] = True
 
 
 @FILTERS.register("ukf")

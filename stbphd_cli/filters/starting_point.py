@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from stbphd_cli.filters.kalman import KfParams, SingleGaussian
+from stbphd_cli.filters.kalman import CompiledGaussian, KfParams
 from stbphd_cli.registry import FILTERS
 
 
@@ -23,7 +23,7 @@ class StartingPointParams(KfParams):
 
 @FILTERS.register("starting_point")
 @dataclass(frozen=True)
-class StartingPoint(SingleGaussian):
+class StartingPoint(CompiledGaussian):
     Params: ClassVar[type] = StartingPointParams
-    # SingleGaussian's predict (the Section 3.1 equations) and its no-op update are the
-    # whole method.
+    # The compiled Gaussian without its update: the Section 3.1 equations are the whole
+    # method.

@@ -50,22 +50,17 @@ from stbphd_cli.filters.gaussian import (
     GaussianMixture,
     gain_terms,
     gaussian_kl,
+    heaviest_first,
     joseph,
     mv,
     quad,
     updated_means,
 )
-from stbphd_cli.filters.gm_phd import (
-    NO_U,
-    GmPhd,
-    PhdState,
-    phd_step,
-    stream_outputs,
-    write_estimate,
-)
+from stbphd_cli.filters.gm_phd import NO_U, GmPhd, PhdState, phd_step, run_phd_batch
+from stbphd_cli.filters.kernels import PhdBatchKernel
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import Measurements
+from stbphd_cli.streams import MeasurementBatch, Measurements
 from stbphd_cli.units import from_cm2
 
 REFERENCES = ("dead_reckoning", "one_step")
@@ -158,7 +153,8 @@ def agreement_reweight(w, m, P, r_ref, R_t, H, gamma):
     for j in range(w.shape[0]):
         y = r_ref - z_pred[j]
         w[j] = w[j] * np.exp(-0.5 * gamma * quad(y, S_inv[j]))
-    order = np.argsort(-w, kind="mergesort")
+    order = np.empty(w.shape[0], dtype=np.int64)
+    heaviest_first(w, w.shape[0], order)
     return w[order], m[order], P[order]
 
 
@@ -189,39 +185,6 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
         if sk.pseudo:
             m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
     return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
-
-
-@njit(cache=True)
-def _stb_stream(
-    w,
-    m,
-    P,
-    last_u,
-    anchor,
-    ref,
-    R_t,
-    resid,
-    n,
-    u_all,
-    avail,
-    obs,
-    n_obs,
-    k,
-    sk,
-    est,
-    n_est,
-    est_cov,
-    kl,
-    fired,
-    refs,
-):
-    for t in range(avail.shape[0]):
-        Z = obs[t, : n_obs[t]].copy()
-        w, m, P, last_u, anchor, ref, R_t, resid, n, d, fire = stb_step(
-            w, m, P, last_u, anchor, ref, R_t, resid, n, u_all[t], avail[t], Z, k, sk
-        )
-        kl[t], fired[t], refs[t] = d, fire, ref[:3]
-        write_estimate(t, w, m, P, k.extract, est, n_est, est_cov)
 
 
 @FILTERS.register("stb_phd")
@@ -303,6 +266,44 @@ class StbPhd(FilterBase):
         state = StbPhdState(PhdState(gm, last_u, anchor), ref, R_t, resid, n)
         return state, StepOutput(est, cov, kl, fire, ref[:3])
 
+    def batch_kernel(self) -> PhdBatchKernel:
+        """The GM-PHD constants of the compiled stream plus STB-PHD's (kernels.py)."""
+        return self.phd.batch_kernel(
+            stb=True,
+            gamma=self.gamma,
+            kl_threshold=self.kl_threshold,
+            window=self.window,
+            one_step=self.one_step,
+            floor=self.floor,
+            pseudo=self.compensation != "likelihood",
+            likelihood=self.compensation != "pseudo_measurement",
+            reweight=self.reweight,
+        )
+
+    def reference_start(self, m0: np.ndarray) -> np.ndarray:
+        """Where the reference starts, per trial (B, 6): the prior mean, or the given
+        initial state (`reference_init: known`)."""
+        known = self.phd.model.x0_known
+        if self.known_start and known is not None:
+            return np.broadcast_to(known, m0.shape)
+        return m0
+
+    def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
+        """B whole streams in one compiled, parallel call (GmPhd.run_batch with STB-PHD's
+        constants: the arithmetic of `step`)."""
+        return run_phd_batch(
+            self.phd,
+            self.batch_kernel(),
+            u,
+            batch,
+            m0,
+            P0,
+            Q,
+            Q_lost,
+            self.reference_start(m0),
+            slots,
+        )
+
     def run(
         self,
         u: np.ndarray,
@@ -311,33 +312,5 @@ class StbPhd(FilterBase):
         P0: np.ndarray,
         rng: np.random.Generator | None = None,
     ) -> StreamOutput:
-        """The whole stream in one compiled loop over stb_step (the kernel `step` calls)."""
-        n = meas.available.shape[0]
-        s = self.init(m0, P0)
-        p = s.phd
-        est, n_est, est_cov = stream_outputs(n, self.phd.max_components)
-        kl, fired, refs = np.full(n, np.nan), np.zeros(n, dtype=np.bool_), np.full((n, 3), np.nan)
-        _stb_stream(
-            p.gm.weights,
-            p.gm.means,
-            p.gm.covs,
-            p.last_u,
-            p.anchor,
-            s.ref,
-            s.R_t,
-            s.resid,
-            np.int64(s.n),
-            u,
-            meas.available,
-            meas.obs,
-            np.asarray(meas.n_obs, dtype=np.int64),
-            self.phd.kernel,
-            self.kernel,
-            est,
-            n_est,
-            est_cov,
-            kl,
-            fired,
-            refs,
-        )
-        return StreamOutput(est, n_est, est_cov, kl, fired, refs)
+        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
+        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)

@@ -74,6 +74,57 @@ def tc_time(
     return float(t[k]) if k is not None else float("nan")
 
 
+def outcome_batch(
+    t: np.ndarray,
+    cog: np.ndarray,
+    vel: np.ndarray,
+    grip: np.ndarray,
+    grip_vel: np.ndarray,
+    mass: np.ndarray,
+    claws: np.ndarray,
+    tau: float,
+    g: GraspParams,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """outcome of B trials at once (the same numbers, scoring/kernels.py): t (N+1,); cog,
+    vel, grip, grip_vel (B, N+1, 3); mass (B,); claws (B, n, 3). Per trial (B,) arrays and
+    per-step (B, N+1) series."""
+    from stbphd_cli.scoring.kernels import grasp_outcomes
+
+    B, n1 = cog.shape[0], cog.shape[1]
+    mass = np.asarray(mass, dtype=float)
+    moment, out = np.empty((B, n1)), np.empty((B, 4))
+    c = np.ascontiguousarray
+    grasp_outcomes(
+        c(t, dtype=float),
+        c(cog),
+        c(vel),
+        c(grip),
+        c(grip_vel),
+        mass * G,
+        c(claws),
+        float(g.friction_mu) * float(g.claw_normal_force_n),
+        from_cm(mass * G * float(g.moment_threshold_cm)),
+        from_cm(float(g.speed_threshold_cm_s)),
+        max(1, int(round(float(g.dwell_s) / tau))),
+        moment,
+        out,
+    )
+    tc, slip = out[:, 0], out[:, 1].astype(np.int64)
+    return (
+        {
+            "tc_time_s": tc,
+            "success": np.isfinite(tc),
+            "slipped": slip >= 0,
+            "peak_moment_nm": out[:, 2],
+            "friction_capacity_nm": out[:, 3],
+        },
+        {
+            "moment_nm": moment,
+            "slipped": (slip[:, None] >= 0) & (np.arange(n1)[None, :] >= slip[:, None]),
+        },
+    )
+
+
 def outcome(
     t: np.ndarray,
     cog: np.ndarray,
@@ -85,32 +136,10 @@ def outcome(
     tau: float,
     g: GraspParams,
 ) -> tuple[dict, dict]:
-    """Per-trial grasp metrics and per-step series (moment_nm, slipped) for t (N+1,)."""
-    moment = moment_imbalance(cog, grip, mass)
-    cap = friction_capacity(
-        float(g.friction_mu), float(g.claw_normal_force_n), claws, claws.mean(axis=0)
+    """Per-trial grasp metrics and per-step series (moment_nm, slipped) for t (N+1,):
+    outcome_batch of one trial."""
+    s, steps = outcome_batch(
+        t, cog[None], vel[None], grip[None], grip_vel[None], np.array([mass]), claws[None], tau, g
     )
-    slip_k = first_true(moment > cap)
-    rel_speed = np.linalg.norm(vel - grip_vel, axis=1)
-    tc = tc_time(
-        t,
-        moment,
-        rel_speed,
-        slip_k,
-        from_cm(mass * G * float(g.moment_threshold_cm)),
-        from_cm(float(g.speed_threshold_cm_s)),
-        max(1, int(round(float(g.dwell_s) / tau))),
-    )
-    slipped = np.zeros(t.size, dtype=bool)
-    if slip_k is not None:
-        slipped[slip_k:] = True
-    return (
-        {
-            "tc_time_s": tc,
-            "success": bool(np.isfinite(tc)),
-            "slipped": slip_k is not None,
-            "peak_moment_nm": float(moment.max()),
-            "friction_capacity_nm": cap,
-        },
-        {"moment_nm": moment, "slipped": slipped},
-    )
+    summary = {k: v[0].item() for k, v in s.items()}
+    return summary, {k: v[0] for k, v in steps.items()}

@@ -105,6 +105,102 @@ def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float
     )
 
 
+SUMMARY = (
+    "ospa_cm",
+    "ospa_pct",
+    "gospa_cm",
+    "set_distance_cm",
+    "set_distance_pct",
+    "atcd_cm",
+    "atcd_pct",
+    "mean_error_cm",
+    "rmse_cm",
+    "track_loss",
+    "nees",
+)
+
+
+def positive_definite(C: np.ndarray) -> np.ndarray:
+    """Whether each symmetric 3x3 of C (R, 3, 3) has a positive smallest eigenvalue (what
+    np.linalg.eigvalsh says). A matrix whose leading minors are positive with det >
+    1e-6 trace^3 has lambda_min / lambda_max >= det / trace^3 > 1e-6, far above rounding,
+    so eigvalsh is asked only about the rest (it dominates the metrics' time otherwise)."""
+    a, b, c = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
+    minor2 = a * b - C[:, 0, 1] * C[:, 1, 0]
+    det = np.linalg.det(C) if C.shape[0] else np.zeros(0)
+    clear = (a > 0) & (minor2 > 0) & (det > 1e-6 * (a + b + c) ** 3)
+    out = clear.copy()
+    rest = ~clear
+    if rest.any():
+        out[rest] = np.linalg.eigvalsh(C[rest]).min(axis=1) > 0
+    return out
+
+
+def nees_batch(first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """`nees` of B trials at once: first (B, N, 3), est_cov (B, N, 3, 3), truth (B, N, 3)
+    -> (B,). The steps without a truth are left out, as summarize does."""
+    from stbphd_cli.scoring.kernels import grouped_means
+
+    B = first.shape[0]
+    ok = np.isfinite(first).all(axis=2) & np.isfinite(truth).all(axis=2)
+    if ok.any():
+        ok[ok] = positive_definite(est_cov[ok])
+    e = first[ok] - truth[ok]
+    r = np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0])
+    offsets = np.concatenate([[0], np.cumsum(ok.sum(axis=1))]).astype(np.int64)
+    return grouped_means(np.ascontiguousarray(r), offsets) if B else np.zeros(0)
+
+
+def summarize_batch(
+    est: np.ndarray,
+    n_est: np.ndarray,
+    est_cov: np.ndarray,
+    truth: np.ndarray,
+    c: float,
+    p: float,
+    window: int,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Every per-trial metric of B trials (each (B,); distances in cm, percentages of the
+    OSPA cut-off c, given in m) and the per-step error and OSPA in cm ((B, N), NaN where
+    not scored). est (B, N, K, 3) NaN-padded, n_est (B, N), est_cov (B, N, 3, 3), truth
+    (B, N, 3). Steps whose truth is NaN (a recording without ground truth there) are not
+    scored; with no truth at all every metric is NaN. The same numbers as the formulas
+    above, step by step (scoring/kernels.py)."""
+    from stbphd_cli.scoring.kernels import trial_metrics
+
+    B, N = n_est.shape
+    err, o, g = np.empty((B, N)), np.full((B, N), np.nan), np.full((B, N), np.nan)
+    out = np.empty((B, 7))
+    trial_metrics(
+        np.ascontiguousarray(est),
+        np.ascontiguousarray(n_est, dtype=np.int64),
+        np.ascontiguousarray(truth),
+        float(c),
+        float(p),
+        int(window),
+        err,
+        o,
+        g,
+        out,
+    )
+    o_mean, g_mean, sd, a, e_mean, rmse, lost = out.T
+    scored = np.isfinite(truth).all(axis=2)
+    summary = {
+        "ospa_cm": to_cm(o_mean),
+        "ospa_pct": pct(o_mean, c),
+        "gospa_cm": to_cm(g_mean),
+        "set_distance_cm": to_cm(sd),
+        "set_distance_pct": pct(sd, c),
+        "atcd_cm": to_cm(a),
+        "atcd_pct": pct(a, c),
+        "mean_error_cm": to_cm(e_mean),
+        "rmse_cm": to_cm(rmse),
+        "track_loss": lost,
+        "nees": nees_batch(est[:, :, 0, :], est_cov, truth),
+    }
+    return summary, {"error_cm": np.where(scored, to_cm(err), np.nan), "ospa_cm": to_cm(o)}
+
+
 def summarize(
     est: np.ndarray,
     n_est: np.ndarray,
@@ -114,56 +210,7 @@ def summarize(
     p: float,
     window: int,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
-    """Every per-trial metric (distances in cm, percentages of the OSPA cut-off c, given in
-    m), and the per-step error and OSPA (cm). Steps whose truth is NaN (a recording without
-    ground truth there) are not scored; with no truth at all every metric is NaN."""
-    scored = np.isfinite(truth).all(axis=1)
-    first = est[:, 0, :]
-    err = errors(first, truth)
-    o = np.full(truth.shape[0], np.nan)
-    g = np.full(truth.shape[0], np.nan)
-    for k in np.flatnonzero(scored):
-        o[k] = ospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
-        g[k] = gospa(est[k, : n_est[k]], truth[k : k + 1], c, p)
-    if not scored.any():
-        nan = float("nan")
-        keys = (
-            "ospa_cm",
-            "ospa_pct",
-            "gospa_cm",
-            "set_distance_cm",
-            "set_distance_pct",
-            "atcd_cm",
-            "atcd_pct",
-            "mean_error_cm",
-            "rmse_cm",
-            "track_loss",
-            "nees",
-        )
-        return {k: nan for k in keys}, {"error_cm": to_cm(err), "ospa_cm": o}
-    est, n_est, est_cov, truth, first, err = (
-        a[scored] for a in (est, n_est, est_cov, truth, first, err)
-    )
-    o, g = o[scored], g[scored]
-    have = np.isfinite(err)
-    pts = est[np.isfinite(est).all(axis=-1)]
-    sd = set_distance(pts, truth, p)
-    a = atcd(first, truth, window)
-    lost = ~have
-    lost[have] = err[have] > c
-    per_step = {"error_cm": np.full(scored.size, np.nan), "ospa_cm": np.full(scored.size, np.nan)}
-    per_step["error_cm"][scored] = to_cm(err)
-    per_step["ospa_cm"][scored] = to_cm(o)
-    return {
-        "ospa_cm": to_cm(float(o.mean())),
-        "ospa_pct": pct(float(o.mean()), c),
-        "gospa_cm": to_cm(float(g.mean())),
-        "set_distance_cm": to_cm(sd),
-        "set_distance_pct": pct(sd, c),
-        "atcd_cm": to_cm(a),
-        "atcd_pct": pct(a, c),
-        "mean_error_cm": to_cm(float(err[have].mean())) if have.any() else float("nan"),
-        "rmse_cm": to_cm(float(np.sqrt(np.mean(err[have] ** 2)))) if have.any() else float("nan"),
-        "track_loss": float(lost.mean()),
-        "nees": nees(first, est_cov, truth),
-    }, per_step
+    """summarize_batch of one trial: est (N, K, 3), n_est (N,), est_cov (N, 3, 3), truth
+    (N, 3) -> the metrics as floats and the per-step series (N,)."""
+    s, steps = summarize_batch(est[None], n_est[None], est_cov[None], truth[None], c, p, window)
+    return {k: float(v[0]) for k, v in s.items()}, {k: v[0] for k, v in steps.items()}

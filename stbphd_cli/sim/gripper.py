@@ -41,12 +41,26 @@ class GripperPlan:
     a: np.ndarray
 
 
-def build_plan(
-    spec: GripperParams, start: np.ndarray, lift_speed: float, T: float, tau: float
-) -> GripperPlan:
-    """Lift z(t) = z0 + v0 t + a_z t^2 / 2 from `start` (3,) with v0 = `lift_speed` (m/s);
-    lateral (x, y) through `spec.waypoints_cm` offsets at evenly spaced times, a cubic spline
-    clamped to zero lateral speed at both ends (so the grasp starts with a pure lift)."""
+@dataclass(frozen=True)
+class PlanProfile:
+    """The part of a plan every start point shares: t (N+1,), the lateral spline offset,
+    velocity and acceleration (N+1, 2), the lift terms lift_speed t and a_z t^2 / 2, the
+    vertical velocity (N+1,) and acceleration a_z."""
+
+    t: np.ndarray
+    lateral: np.ndarray
+    lateral_v: np.ndarray
+    lateral_a: np.ndarray
+    lift: np.ndarray
+    rise: np.ndarray
+    vz: np.ndarray
+    az: float
+
+
+def plan_profile(spec: GripperParams, lift_speed: float, T: float, tau: float) -> PlanProfile:
+    """Lift z(t) = z0 + v0 t + a_z t^2 / 2 with v0 = `lift_speed` (m/s); lateral (x, y)
+    through `spec.waypoints_cm` offsets at evenly spaced times, a cubic spline clamped to
+    zero lateral speed at both ends (so the grasp starts with a pure lift)."""
     from scipy.interpolate import CubicSpline  # 0.8 s to import: only when a plan is built
 
     n = int(round(T / tau))
@@ -54,13 +68,34 @@ def build_plan(
     az = from_cm(float(spec.lift_accel_cm_s2))
     wp = from_cm(spec.waypoints_cm)
     spline = CubicSpline(np.linspace(0.0, T, len(wp)), wp, bc_type="clamped")
-    p = np.empty((n + 1, 3))
-    v = np.empty_like(p)
-    a = np.empty_like(p)
-    p[:, :2] = start[:2] + spline(t)
-    v[:, :2] = spline(t, 1)
-    a[:, :2] = spline(t, 2)
-    p[:, 2] = start[2] + lift_speed * t + 0.5 * az * t**2
-    v[:, 2] = lift_speed + az * t
-    a[:, 2] = az
-    return GripperPlan(t, p, v, a)
+    return PlanProfile(
+        t,
+        spline(t),
+        spline(t, 1),
+        spline(t, 2),
+        lift_speed * t,
+        0.5 * az * t**2,
+        lift_speed + az * t,
+        az,
+    )
+
+
+def place_plan(prof: PlanProfile, start: np.ndarray) -> GripperPlan:
+    """The plan from `start` (3,), or plans from B starts (B, 3) with a leading axis."""
+    start = np.asarray(start, dtype=float)
+    lead = start.shape[:-1]
+    p = np.empty(lead + (prof.t.size, 3))
+    p[..., :2] = start[..., None, :2] + prof.lateral
+    p[..., 2] = start[..., None, 2] + prof.lift + prof.rise
+    v = np.empty((prof.t.size, 3))
+    a = np.empty_like(v)
+    v[:, :2], a[:, :2] = prof.lateral_v, prof.lateral_a
+    v[:, 2], a[:, 2] = prof.vz, prof.az
+    return GripperPlan(prof.t, p, v, a)
+
+
+def build_plan(
+    spec: GripperParams, start: np.ndarray, lift_speed: float, T: float, tau: float
+) -> GripperPlan:
+    """The plan from `start` (3,): place_plan of plan_profile."""
+    return place_plan(plan_profile(spec, lift_speed, T, tau), start)

@@ -7,8 +7,10 @@ from dataclasses import dataclass
 from typing import List, Optional
 
 import numpy as np
+from numba import njit
 
 from stbphd_cli.fields import param
+from stbphd_cli.jit import on_threads, pairwise_sum
 from stbphd_cli.units import from_cm
 
 
@@ -152,15 +154,53 @@ class DensityField:
     phi: np.ndarray
     amplitude: float
 
+    def phases(self, points: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """k_j . x + phi_j at the points (N, 3): (N, modes) (into `out` if given)."""
+        out = np.matmul(points, self.k.T, out=out)
+        out += self.phi
+        return out
+
     def relative(self, points: np.ndarray) -> np.ndarray:
         """delta_rho / rho0 at the lumped-mass points (N, 3) of a discretisation: the mean
         over the (equal-volume) points is subtracted, which enforces  integral delta_rho dV
         = 0  on that discretisation (paper Section 3.1: mass is preserved), and the result
-        is scaled to standard deviation `amplitude`."""
-        f = np.cos(points @ self.k.T + self.phi).sum(axis=1)
-        f -= f.mean()
-        std = f.std()
-        return f * (self.amplitude / std) if std > 0 else f
+        is scaled to standard deviation `amplitude` (relative_batch of one field)."""
+        return relative_batch(self.phases(points)[None], np.array([self.amplitude]))[0]
+
+
+def relative_batch(phases: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """DensityField.relative of B fields from their phases (B, N, modes) and amplitudes
+    (B,): f = sum_j cos(phase_j), f -= mean f, f * amplitude / std f (unchanged if std is
+    0) -> (B, N). Compiled and run on threads; numpy's own arithmetic (cos, and its order
+    of summation; tested)."""
+    out = np.empty(phases.shape[:2])
+    on_threads(_relative, phases.shape[0], np.ascontiguousarray(phases), amplitude, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _relative(b0, b1, phases, amplitude, out):
+    N, J = phases.shape[1], phases.shape[2]
+    row = np.empty(J)
+    d = np.empty(N)
+    for b in range(b0, b1):
+        f = out[b]
+        for i in range(N):
+            for j in range(J):
+                row[j] = np.cos(phases[b, i, j])
+            f[i] = pairwise_sum(row, 0, J)
+        mean = pairwise_sum(f, 0, N) / N
+        for i in range(N):
+            f[i] = f[i] - mean
+        mean = pairwise_sum(f, 0, N) / N  # np.std's own mean
+        for i in range(N):
+            d[i] = f[i] - mean
+            d[i] = d[i] * d[i]
+        std = np.sqrt(pairwise_sum(d, 0, N) / N)
+        if std > 0:
+            scale = amplitude[b] / std
+            for i in range(N):
+                f[i] = f[i] * scale
 
 
 def draw_density(
@@ -188,6 +228,8 @@ def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.
     """Contact points (n, 3), body-local: where a horizontal ray at each angle around the
     vertical axis, at height (height_frac - 1/2) * 2 * half_z above the centre, leaves the
     shape (bisection on Shape.inside)."""
+    if shape.kind == "box":
+        return box_claw_points(shape.half[None], np.asarray(angles_deg)[None], height_frac)[0]
     th = np.deg2rad(angles_deg)
     d = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], axis=1)
     z = (height_frac - 0.5) * 2 * shape.half[2]
@@ -199,29 +241,104 @@ def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.
     return d * lo[:, None] + [0.0, 0.0, z]
 
 
-def build_meat(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> MeatCut:
-    """Sample one meat cut: the density field on the grid^3 lumped-mass points inside the
-    shape gives the CoG offset r_c - centre = (1/M) sum_i m_i b_i, m_i = M (1 + delta_i) / N."""
+def box_claw_points(half: np.ndarray, angles_deg: np.ndarray, height_frac: float) -> np.ndarray:
+    """claw_points of B boxes at once: half extents (B, 3), angles (B, n) -> (B, n, 3); the
+    same bisection, element by element."""
+    th = np.deg2rad(angles_deg)
+    d = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], axis=2)
+    z = (height_frac - 0.5) * 2 * half[:, 2]
+    up = np.zeros((half.shape[0], 1, 3))
+    up[:, 0, 2] = z
+    lo = np.zeros(th.shape)
+    hi = np.broadcast_to(2.0 * half.max(axis=1)[:, None], th.shape).copy()
+    limit = (half + 1e-12)[:, None, :]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        inside = np.all(np.abs(d * mid[..., None] + up) <= limit, axis=2)
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return d * lo[..., None] + up
+
+
+@dataclass(frozen=True)
+class CutGeometry:
+    """What a cut's trials share unless the shape is drawn: box side lengths dims (3,), the
+    shape, and its lumped-mass points inside (N, 3), body-local."""
+
+    dims: np.ndarray
+    shape: Shape
+    points: np.ndarray
+
+
+def cut_geometry(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> CutGeometry:
+    """The cut's geometry (a blob's shape draws from rng; a box draws nothing)."""
     mass, volume = mass_and_volume(spec)
     dims = box_dims(volume, spec.aspect)
     shape = make_shape(spec, dims, rng)
     pts = cell_centres(2 * shape.extent, grid)
-    pts = pts[shape.inside(pts)]
-    field = draw_density(dims, float(spec.density_amplitude), int(spec.density_modes), rng)
-    rel = field.relative(pts)
-    m_i = (1.0 + rel) * (mass / pts.shape[0])
-    offset = m_i @ pts / m_i.sum()
+    return CutGeometry(dims, shape, pts[shape.inside(pts)])
+
+
+def claw_angles(spec: MeatParams) -> np.ndarray:
+    """The claws' nominal angles (deg): the given ones, or evenly spaced."""
     n = int(spec.claws)
     if spec.claw_angles_deg is not None:
         angles = np.asarray(spec.claw_angles_deg, dtype=float)
         if angles.shape != (n,):
             raise ValueError(f"meat.claw_angles_deg has {angles.size} angles for {n} claws")
-    else:
-        angles = np.arange(n) * 360.0 / n
-    angles = angles + rng.normal(0.0, float(spec.claw_jitter_deg), size=n)
+        return angles
+    return np.arange(n) * 360.0 / n
+
+
+def draw_cut(
+    spec: MeatParams, geo: CutGeometry, rng: np.random.Generator
+) -> tuple[DensityField, np.ndarray, np.ndarray]:
+    """A trial's density field, the CoG offset it causes and the jittered claw angles
+    (draw_field_and_angles, then cut_offset)."""
+    field, angles = draw_field_and_angles(spec, geo, rng)
+    return field, cut_offset(spec, geo, field.relative(geo.points)), angles
+
+
+def draw_field_and_angles(
+    spec: MeatParams, geo: CutGeometry, rng: np.random.Generator
+) -> tuple[DensityField, np.ndarray]:
+    """A trial's random draws of its cut: the density field, then the claw angles."""
+    field = draw_density(geo.dims, float(spec.density_amplitude), int(spec.density_modes), rng)
+    angles = claw_angles(spec) + rng.normal(0.0, float(spec.claw_jitter_deg), size=int(spec.claws))
+    return field, angles
+
+
+def cut_offset(spec: MeatParams, geo: CutGeometry, rel: np.ndarray) -> np.ndarray:
+    """The CoG offset r_c - centre = (1/M) sum_i m_i b_i of the density delta_rho / rho0
+    = rel (N,) at the lumped points, m_i = M (1 + delta_i) / N: (3,)."""
+    m_i = (1.0 + rel) * (mass_and_volume(spec)[0] / geo.points.shape[0])
+    return m_i @ geo.points / m_i.sum()
+
+
+def assemble_cut(
+    spec: MeatParams, geo: CutGeometry, field: DensityField, offset: np.ndarray, claws: np.ndarray
+) -> MeatCut:
+    """The MeatCut from its draws and its body-local claw points (n, 3)."""
+    mass, volume = mass_and_volume(spec)
     cog0 = from_cm(spec.initial_cog_cm)
     centre = cog0 - offset
-    claws = claw_points(shape, angles, float(spec.claw_height_frac)) + centre
     return MeatCut(
-        mass, volume, dims, cog0, offset, claws, field, float(spec.E), float(spec.nu), shape
+        mass,
+        volume,
+        geo.dims,
+        cog0,
+        offset,
+        claws + centre,
+        field,
+        float(spec.E),
+        float(spec.nu),
+        geo.shape,
     )
+
+
+def build_meat(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> MeatCut:
+    """Sample one meat cut: its geometry, density field and claws (cut_geometry, draw_cut,
+    claw_points)."""
+    geo = cut_geometry(spec, rng, grid)
+    field, offset, angles = draw_cut(spec, geo, rng)
+    claws = claw_points(geo.shape, angles, float(spec.claw_height_frac))
+    return assemble_cut(spec, geo, field, offset, claws)

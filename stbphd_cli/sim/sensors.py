@@ -4,6 +4,7 @@ stream (streams.Measurements) a filter sees. Docs: docs/method.md §4."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import List
 
@@ -14,7 +15,7 @@ from stbphd_cli.registry import DROPOUT
 from stbphd_cli.sim import world as worlds
 from stbphd_cli.sim.dropout import DropoutParams
 from stbphd_cli.sim.world import WorldDraws, WorldParams
-from stbphd_cli.streams import Measurements, Truth
+from stbphd_cli.streams import MeasurementBatch, Measurements, Truth
 from stbphd_cli.units import from_cm, from_cm2
 
 
@@ -51,25 +52,59 @@ def obs_covariance(sensor: SensorParams) -> np.ndarray:
     return np.diag(from_cm2(sensor.obs_var_cm2))
 
 
+@functools.lru_cache(maxsize=64)
+def _obs_factor(obs_var_cm2: tuple[float, ...]) -> np.ndarray:
+    """The Cholesky factor of R (the same for every trial of a job: computed once)."""
+    L = np.linalg.cholesky(np.diag(from_cm2(list(obs_var_cm2))))
+    L.flags.writeable = False
+    return L
+
+
 @dataclass(frozen=True)
 class SensorNoise:
-    """Everything random about the sensors of one trial, drawn up front so that the
-    open-loop pipeline and the closed loop (closed_loop.py) see the same numbers:
-    force (N, 3) bias + drift + white noise; torque (N, 3); obs (N, 3) observation error
-    (Student-t in a heavy-tailed world, with outliers); u_detect (N,) the uniform draw that
-    decides detection (detected where u_detect < p_detect of the step); clutter (N, C, 3)
-    NaN-padded false points; available (N,)."""
+    """Everything random about the sensors of one trial (or, stacked, of B trials: a
+    leading trial axis on every array but `clutter`), drawn up front so that the open-loop
+    pipeline and the closed loop (closed_loop.py) see the same numbers: force (N, 3) bias +
+    drift + white noise; torque (N, 3); obs (N, 3) observation error (Student-t in a
+    heavy-tailed world, with outliers); u_detect (N,) the uniform draw that decides
+    detection (detected where u_detect < p_detect of the step); the false points flat,
+    clutter (C, 3), step k owning rows clutter_off[k] : clutter_off[k + 1] (clutter_off
+    (N + 1,)); available (N,)."""
 
     force: np.ndarray
     torque: np.ndarray
     obs: np.ndarray
     u_detect: np.ndarray
     clutter: np.ndarray
+    clutter_off: np.ndarray
     available: np.ndarray
 
     def step(self, k: int) -> "SensorNoise":
-        parts = (self.force, self.torque, self.obs, self.u_detect, self.clutter, self.available)
-        return SensorNoise(*(a[k : k + 1] for a in parts))
+        """Step k of one trial's noise as a one-step SensorNoise."""
+        a, b = self.clutter_off[k], self.clutter_off[k + 1]
+        parts = (self.force, self.torque, self.obs, self.u_detect)
+        return SensorNoise(
+            *(x[k : k + 1] for x in parts),
+            self.clutter[a:b],
+            np.array([0, b - a]),
+            self.available[k : k + 1],
+        )
+
+
+def stack_noise(noises: list[SensorNoise]) -> SensorNoise:
+    """B trials' noise with a leading trial axis; the clutter stays flat, clutter_off
+    (B, N + 1) indexing the stacked points."""
+    sizes = np.array([n.clutter.shape[0] for n in noises], dtype=np.int64)
+    base = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    return SensorNoise(
+        np.stack([n.force for n in noises]),
+        np.stack([n.torque for n in noises]),
+        np.stack([n.obs for n in noises]),
+        np.stack([n.u_detect for n in noises]),
+        np.concatenate([n.clutter for n in noises]) if noises else np.zeros((0, 3)),
+        np.stack([n.clutter_off for n in noises]) + base[:, None],
+        np.stack([n.available for n in noises]),
+    )
 
 
 def draw_noise(
@@ -90,7 +125,7 @@ def draw_noise(
     if draws is not None and draws.drift.any():
         force = force + np.cumsum(draws.drift, axis=0)
     torque = rng.normal(0.0, float(sc.torque_std), size=(n, 3))
-    L = np.linalg.cholesky(obs_covariance(sc))
+    L = _obs_factor(tuple(float(v) for v in sc.obs_var_cm2))
     u_detect = rng.random(n)
     obs = rng.normal(size=(n, 3)) @ L.T
     if draws is not None:
@@ -99,37 +134,62 @@ def draw_noise(
     obs += outlier[:, None] * rng.normal(0.0, from_cm(float(sc.outlier_std_cm)), size=(n, 3))
     n_clutter = rng.poisson(float(sc.clutter_rate), size=n)
     ws = from_cm(np.asarray(sc.workspace_cm, dtype=float).reshape(3, 2))
-    clutter = np.full((n, max(1, int(n_clutter.max()) if n else 1), 3), np.nan)
     # Clutter is drawn for every step before the loss mask, so the loss rate never changes
-    # which random numbers the surviving observations get.
-    for k in np.flatnonzero(n_clutter):
-        clutter[k, : n_clutter[k]] = rng.uniform(ws[:, 0], ws[:, 1], size=(n_clutter[k], 3))
+    # which random numbers the surviving observations get; step after step, in one call
+    # (the same numbers as one call per step).
+    clutter = rng.uniform(ws[:, 0], ws[:, 1], size=(int(n_clutter.sum()), 3))
+    off = np.concatenate([[0], np.cumsum(n_clutter)]).astype(np.int64)
     available = DROPOUT.get(dropout.name)(dropout, n, rngs["dropout"])
-    return SensorNoise(force, torque, obs, u_detect, clutter, available)
+    return SensorNoise(force, torque, obs, u_detect, clutter, off, available)
+
+
+def measure_batch(
+    target: np.ndarray, force: np.ndarray, torque: np.ndarray, noise: SensorNoise, p_detect
+) -> MeasurementBatch:
+    """The sensor streams of B trials of N steps: the camera observes `target` (B, N, 3)
+    (the true CoG at the step's end, or what the world makes of it), the F/T sensor the
+    wrench force, torque (B, N, 3); `noise` stacked (stack_noise); p_detect the detection
+    probability (a number, or (B, N) per step). A step's observations are the true one (if
+    detected) then its false points; a lost step loses all of them."""
+    detected = noise.u_detect < p_detect
+    avail = noise.available
+    n_clutter = np.diff(noise.clutter_off, axis=1)
+    n_obs = np.where(avail, detected.astype(np.int64) + n_clutter, 0)
+    off = np.concatenate([[0], np.cumsum(n_obs.ravel())]).astype(np.int64)
+    starts = off[:-1].reshape(n_obs.shape)
+    obs = np.empty((int(off[-1]), 3))
+    true_rows = avail & detected
+    obs[starts[true_rows]] = target[true_rows] + noise.obs[true_rows]
+    # the false points of the steps that arrived, after the step's true observation
+    keep = np.repeat(avail.ravel(), n_clutter.ravel())
+    first = np.repeat((starts + true_rows).ravel(), n_clutter.ravel())
+    rank = np.arange(noise.clutter.shape[0]) - np.repeat(
+        noise.clutter_off[:, :-1].ravel(), n_clutter.ravel()
+    )
+    obs[(first + rank)[keep]] = noise.clutter[keep]
+    F = np.where(avail[..., None], force + noise.force, np.nan)
+    T = np.where(avail[..., None], torque + noise.torque, np.nan)
+    B = n_obs.shape[0]
+    offsets = np.concatenate([starts, off[1:].reshape(n_obs.shape)[:, -1:]], axis=1)
+    return MeasurementBatch(F, T, obs, offsets.reshape(B, -1), avail, detected)
 
 
 def measure(
     target: np.ndarray, force: np.ndarray, torque: np.ndarray, noise: SensorNoise, p_detect
 ) -> Measurements:
-    """The sensor streams of N steps: the camera observes `target` (N, 3) (the true CoG at
-    the step's end, or what the world makes of it), the F/T sensor the wrench force, torque
-    (N, 3); p_detect is the detection probability (a number, or (N,) per step); a lost step
-    loses all of them."""
-    n = target.shape[0]
-    detected = noise.u_detect < p_detect
-    n_clutter = np.isfinite(noise.clutter[:, :, 0]).sum(axis=1)
-    n_raw = detected.astype(int) + n_clutter
-    obs = np.full((n, max(1, int(n_raw.max()) if n else 1), 3), np.nan)
-    for k in np.flatnonzero(n_raw):
-        pts = noise.clutter[k, : n_clutter[k]]
-        if detected[k]:
-            pts = np.vstack([target[k] + noise.obs[k], pts])
-        obs[k, : len(pts)] = pts
-    avail = noise.available
-    obs[~avail] = np.nan
-    F = np.where(avail[:, None], force + noise.force, np.nan)
-    T = np.where(avail[:, None], torque + noise.torque, np.nan)
-    return Measurements(F, T, obs, np.where(avail, n_raw, 0).astype(int), avail, detected)
+    """measure_batch of one trial of N steps (target, force, torque (N, 3); p_detect a
+    number or (N,)), as padded Measurements."""
+    p = p_detect if np.ndim(p_detect) == 0 else np.asarray(p_detect)[None]
+    one = SensorNoise(
+        noise.force[None],
+        noise.torque[None],
+        noise.obs[None],
+        noise.u_detect[None],
+        noise.clutter,
+        noise.clutter_off[None],
+        noise.available[None],
+    )
+    return measure_batch(target[None], force[None], torque[None], one, p).trial(0)
 
 
 def sense(

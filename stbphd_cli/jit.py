@@ -1,0 +1,87 @@
+"""What the compiled kernels share: the decorator of helpers called only from compiled code,
+numpy's summation order, and a runner of a kernel over slices of a batch on threads.
+
+Kernels that must reproduce numpy's numbers add as numpy does: `pairwise_sum` is numpy's
+pairwise summation (the order np.sum and np.mean add in, and a row sum along a contiguous
+last axis; tested against them for many lengths).
+"""
+
+from __future__ import annotations
+
+import functools
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from numba import config, njit
+
+# Helpers are called from compiled code only: no CPython or C entry points to build (each
+# costs ~40 ms of compilation).
+inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+
+@inner
+def pairwise_sum(a, lo, n):
+    """sum(a[lo : lo + n]) in numpy's order (pairwise, blocks of 128 with 8 accumulators)."""
+    # one signature for the recursion: numba's cache cannot reload a recursive function
+    # compiled for several argument types (it crashes)
+    return _pairwise(a, np.int64(lo), np.int64(n))
+
+
+@inner
+def _pairwise(a, lo, n):
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[lo + i]
+            r1 += a[lo + i + 1]
+            r2 += a[lo + i + 2]
+            r3 += a[lo + i + 3]
+            r4 += a[lo + i + 4]
+            r5 += a[lo + i + 5]
+            r6 += a[lo + i + 6]
+            r7 += a[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(a, lo, n2) + _pairwise(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def numpy_sum(a):
+    """np.sum of a 1-D array, compiled (the tests check it against numpy)."""
+    return pairwise_sum(a, 0, a.shape[0])
+
+
+def threads() -> int:
+    """Threads a batch runs on: NUMBA_NUM_THREADS (by default the machine's cores)."""
+    return max(1, int(config.NUMBA_NUM_THREADS))
+
+
+def on_threads(kernel, B: int, *args) -> None:
+    """kernel(b0, b1, *args) on contiguous slices of B trials, one per thread (the kernels
+    release the GIL and write only their own trials' rows)."""
+    n = min(threads(), B)
+    if n <= 1:
+        kernel(0, B, *args)
+        return
+    edges = np.linspace(0, B, n + 1).astype(np.int64)
+    jobs = [_pool(n).submit(kernel, edges[i], edges[i + 1], *args) for i in range(n)]
+    for job in jobs:
+        job.result()
+
+
+@functools.cache
+def _pool(n: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(n, thread_name_prefix="stbphd-kernel")
