@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/python scripts/bench_filter.py
 	$(BIN)/python scripts/bench_filters.py
 	$(BIN)/python scripts/bench_engine.py
+	$(BIN)/python scripts/bench_identify.py
 
 # Optional: CHOLMOD (scikit-sparse) for the 31^3 deformable body. Needs root for Debian's
 # SuiteSparse headers and the pthread OpenBLAS (without it CHOLMOD factors ~10x slower);

@@ -19,6 +19,7 @@ defaults:
 
 loss: 0.05        # F/T data-loss rate, in [0, 1)
 mass: null        # kg; null = from the meat preset (the preset sets it, or its volume does)
+load: null        # a load file (stbphd identify --out): sets the mass; a recording also loses its F/T bias
 gamma: 0.7        # STB-PHD error-compensation weight (Table 2)
 seed: 0
 trials: 20

@@ -5,7 +5,9 @@
 Simulates one default trial (seed 0, no clutter), exports it with `stbphd export` to CSV,
 Parquet and a ROS 2 bag (MCAP), and writes two variants of the CSV: without ground truth
 (`synthetic_grasp_no_truth.csv`) and without the camera CoG, for the CoG from the wrench
-(`synthetic_grasp_wrench_only.csv`). Needs the [ros] extra for the bag.
+(`synthetic_grasp_wrench_only.csv`). Needs the [ros] extra for the bag. And a multi-pose
+static recording of a known load for `stbphd identify` (`synthetic_poses.csv`, its truth in
+`synthetic_poses.truth.yaml`; make_poses).
 """
 
 from __future__ import annotations
@@ -23,6 +25,38 @@ from stbphd_cli.recordings.readers import COG, TRUE
 from stbphd_cli.run import run_job
 
 OUT = Path(__file__).resolve().parent.parent / "data" / "recordings"
+
+
+POSES_TRUTH = {
+    "mass_kg": 2.0,
+    "cog_m": [0.01, -0.02, 0.08],
+    "force_bias_n": [1.0, -2.0, 3.0],
+    "torque_bias_nm": [0.1, 0.0, -0.05],
+}
+
+
+def make_poses(out: Path = OUT) -> None:
+    """12 random wrist poses (seed 4) held 2 s each, 1 s turns between them, a biased
+    sensor with noise (recordings/poses.py); the truth beside it."""
+    import numpy as np
+    import yaml
+
+    from stbphd_cli.recordings.poses import pose_recording, random_quats
+
+    t = POSES_TRUTH
+    df = pose_recording(
+        t["mass_kg"],
+        np.array(t["cog_m"]),
+        np.array(t["force_bias_n"]),
+        np.array(t["torque_bias_nm"]),
+        random_quats(12, np.random.default_rng(4)),
+        np.random.default_rng(3),
+    )
+    df.to_csv(out / "synthetic_poses.csv", index=False, float_format="%.17g")
+    (out / "synthetic_poses.truth.yaml").write_text(
+        "# the load synthetic_poses.csv was made with (scripts/make_sample_recordings.py)\n"
+        + yaml.safe_dump(t, sort_keys=False)
+    )
 
 
 def main(out: Path = OUT) -> None:
@@ -58,7 +92,11 @@ def main(out: Path = OUT) -> None:
         "- `synthetic_grasp_wrench_only.csv`: without the camera CoG: the CoG comes from the "
         "wrench\n"
         "  (use `recording.cog_along_force_cm=-3`, the cut's CoG is ~3 cm below the claws).\n"
+        "- `synthetic_poses.csv`: a held load at 12 wrist poses (quaternions qx..qw, sensor-frame\n"
+        "  wrench, a biased sensor; `static` marks the held samples) for `stbphd identify`;\n"
+        "  the load it was made with in `synthetic_poses.truth.yaml`.\n"
     )
+    make_poses(out)
     print(f"wrote {out}")
 
 

@@ -25,12 +25,14 @@ commands:
   export     write one trial of a simulated run as a recording (`stbphd export --help`)
   report     tables (Markdown, CSV), figures and claims from runs (`stbphd report --help`)
   reproduce  run the experiments of Tables 3-7, then the report (`stbphd reproduce --help`)
+  identify   the held load (mass, CoG, F/T bias) from a recording's static poses
+             (`stbphd identify --help`)
 
 options:
   --version  print the version and exit
   -h, --help this message
 """
-COMMANDS = ("run", "export", "report", "reproduce")
+COMMANDS = ("run", "export", "report", "reproduce", "identify")
 EXIT_USAGE = 2
 
 
@@ -93,6 +95,10 @@ def check_job(cfg) -> str | None:
     engine cannot batch (the one line, or None). Then the run's recording, if it has one:
     a bad file raises RecordingError (a ValueError) naming its problem before any output
     is written."""
+    if cfg.get("load"):
+        from stbphd_cli.identify import apply_load
+
+        cfg = apply_load(cfg.copy())  # a bad load file raises ValueError, one line
     if cfg.engine == "batched":
         from stbphd_cli.engine import supports
         from stbphd_cli.trial import resolve
@@ -107,7 +113,7 @@ def check_job(cfg) -> str | None:
         load(
             cfg.recording,
             float(cfg.tau),
-            mass_and_volume(cfg.meat)[0],
+            None if cfg.mass == "auto" else mass_and_volume(cfg.meat)[0],
             float(cfg.meat.initial_speed_cm_s),
         )
     return None
@@ -348,6 +354,64 @@ def reproduce(argv: list[str]) -> int:
     return report(["outputs/reproduce", "--out", "outputs/report"])
 
 
+def identify(argv: list[str]) -> int:
+    import argparse
+
+    import numpy as np
+    import yaml
+    from rich.console import Console
+
+    from stbphd_cli.identify import identify_recording, pose_table, recording_params, table
+    from stbphd_cli.io import atomic_write_text
+    from stbphd_cli.recordings.identify import StaticRule
+
+    ap = argparse.ArgumentParser(
+        prog="stbphd identify",
+        description="Mass, CoG (sensor frame) and F/T bias of the held load from the static "
+        "stretches of a recording (least squares; docs/recordings.md). Recording options "
+        "as overrides after the path, e.g. recording.wrench_frame=world.",
+    )
+    ap.add_argument("recording", help="a CSV, Parquet or ROS 2 bag recording")
+    ap.add_argument("overrides", nargs="*", help="recording.KEY=VALUE")
+    ap.add_argument("--out", type=Path, help="write the load as YAML (stbphd run load=PATH)")
+    rule = StaticRule()
+    ap.add_argument("--static-column", help="a 0/1 column marking the static samples")
+    ap.add_argument("--force-rate", type=float, default=rule.force_rate_n_s, help="N/s")
+    ap.add_argument("--angular-rate", type=float, default=rule.angular_rate_deg_s, help="deg/s")
+    ap.add_argument("--window", type=int, default=rule.window, help="samples")
+    ap.add_argument("--min-samples", type=int, default=rule.min_samples)
+    ap.add_argument("--max-condition", type=float, default=30.0)
+    args = ap.parse_args(argv)
+    for name, v in (
+        ("--force-rate", args.force_rate),
+        ("--angular-rate", args.angular_rate),
+        ("--window", args.window),
+        ("--min-samples", args.min_samples),
+        ("--max-condition", args.max_condition),
+    ):
+        if not (np.isfinite(v) and v > 0):
+            return fail(f"{name}={v}: must be > 0")
+    try:
+        rc = recording_params(args.recording, args.overrides)
+        est = identify_recording(
+            rc,
+            StaticRule(args.force_rate, args.angular_rate, args.window, args.min_samples),
+            args.static_column,
+            args.max_condition,
+        )
+    except ValueError as e:  # RecordingError included
+        return fail(str(e))
+    console = Console()
+    console.print(table(est, f"load identified from {args.recording}"))
+    console.print(pose_table(est))
+    for w in est.warnings:
+        print(f"stbphd identify: warning: {w}", file=sys.stderr)
+    if args.out:
+        atomic_write_text(args.out, yaml.safe_dump(est.as_dict(), sort_keys=False))
+        print(f"wrote {args.out} (stbphd run load={args.out})")
+    return 0
+
+
 def complete(argv: list[str]) -> int:
     """Shell completion callback: Hydra's script calls `stbphd -sc query=...` with the whole
     line in COMP_LINE. Complete the subcommand, or strip it and let Hydra complete."""
@@ -381,4 +445,6 @@ def main(argv: list[str] | None = None) -> int:
         return report(argv[1:])
     if argv[0] == "reproduce":
         return reproduce(argv[1:])
+    if argv[0] == "identify":
+        return identify(argv[1:])
     return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")

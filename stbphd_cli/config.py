@@ -9,6 +9,7 @@ its typed Params at the edge (trial.py), so the stages never see a DictConfig.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -27,6 +28,21 @@ from stbphd_cli.sim.gripper import GripperParams
 from stbphd_cli.sim.meat import MeatParams
 from stbphd_cli.sim.sensors import SensorParams
 from stbphd_cli.sim.world import WorldParams, is_ideal
+
+AUTO = "auto"  # mass=auto: the filters are not told the mass (trial.online_mass)
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def cut_mass(shorthand: Any, preset: Any = None) -> Any:
+    """The cut's mass a meat preset interpolates: the `mass` shorthand, or with mass=auto
+    (which only hides the mass from the filters) the preset's own (null: from its volume)."""
+    return preset if shorthand == AUTO else shorthand
+
+
+OmegaConf.register_new_resolver("cut_mass", cut_mass, replace=True)
 
 
 @dataclass
@@ -52,8 +68,19 @@ class RunSchema:
     recording: RecordingParams = field(default_factory=RecordingParams)
     # Shorthands interpolated into the groups.
     loss: float = param(0.05, ge=0, lt=1, doc="F/T data-loss rate")
-    mass: Optional[float] = param(
-        None, gt=0, nullable=True, unit="kg", allowed="> 0 (or null to derive it from the volume)"
+    mass: Any = param(
+        None,
+        nullable=True,
+        rule=lambda v: v == AUTO or (_number(v) and v > 0),
+        unit="kg",
+        allowed="> 0, null (the preset's mass, or rho0 * volume) or auto (the filters "
+        "estimate it online from the wrench)",
+    )
+    load: Optional[str] = param(
+        None,
+        nullable=True,
+        allowed="a load file of stbphd identify --out (or null)",
+        doc="the held load: its mass_kg sets the cut's mass; a recording's F/T bias is removed",
     )
     gamma: float = param(0.7, ge=0, le=1, doc="STB-PHD error-compensation weight")
     seed: int = param(0, ge=0, doc="the run's seed; trial t draws from SeedSequence([seed, t])")
@@ -133,6 +160,8 @@ def validate(cfg: DictConfig) -> list[str]:
         for name, allowed, rule in rules:  # cross-field rules of a plugin
             if not rule(node):
                 errors.append(f"{prefix}{name}={_fmt(_plain(node[name]))}: must be {allowed}")
+        if not key and errors:  # a bad shorthand: the sections it feeds would only repeat it
+            return errors
     if cfg.source.name == "recording" and not is_ideal(resolve_section(cfg, "world")):
         errors.append(
             f"world={cfg.world.name}: a recording is its own world; the world knobs "
@@ -145,6 +174,14 @@ def validate(cfg: DictConfig) -> list[str]:
             f"dynamics.mode=reduced: a translating gripper only; with "
             f"controller={cfg.controller.name} (it tilts the gripper) use dynamics.mode=full"
         )
+    if cfg.mass == AUTO and cfg.controller.name != "none":
+        errors.append(
+            f"mass=auto: the open loop only (with controller={cfg.controller.name} give the mass)"
+        )
+    if cfg.get("load") and cfg.mass == AUTO:
+        errors.append(f"load={cfg.load}: gives the mass; drop mass=auto (or the load)")
+    elif cfg.get("load") and cfg.mass is not None:
+        errors.append(f"load={cfg.load}: gives the mass; drop mass={cfg.mass} (or the load)")
     angles = cfg.meat.claw_angles_deg
     if angles is not None and len(angles) != cfg.meat.claws:
         errors.append(

@@ -58,6 +58,8 @@ def supports(spec: TrialSpec) -> str | None:
     """None if the engine runs this job, else why not (it then runs trial by trial)."""
     from stbphd_cli.registry import FILTERS
 
+    if spec.online_mass:
+        return "mass=auto estimates each trial's mass from its own stream"
     if spec.source.name != "simulator":
         return "a recording is one stream"
     if spec.controller.name != "none":

@@ -19,6 +19,7 @@ from rich.table import Table
 from stbphd_cli import engine, results, sweep
 from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
+from stbphd_cli.identify import apply_load
 from stbphd_cli.io import ParquetChunks, write_parquet
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
@@ -188,6 +189,7 @@ def task(cfg: DictConfig) -> None:
     """One Hydra job. In a multirun: skip it if already complete (unless force), report
     progress, and record a failure without stopping the sweep (unless fail_fast)."""
     hc = HydraConfig.get()
+    cfg = apply_load(cfg)
     out_dir = Path(hc.runtime.output_dir)
     overrides = list(hc.overrides.task)
     multirun = hc.mode == RunMode.MULTIRUN

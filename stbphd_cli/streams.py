@@ -64,9 +64,10 @@ class Measurements:
         return self.obs[k, : self.n_obs[k]]
 
 
-def control_input(force: np.ndarray, mass: float) -> np.ndarray:
+def control_input(force: np.ndarray, mass) -> np.ndarray:
     """u = F_grasp / M + g (paper Section 3.1), the acceleration the force implies:
-    force (..., 3) in N -> (..., 3) in m/s^2."""
+    force (..., 3) in N -> (..., 3) in m/s^2; M a number, or broadcast against force
+    ((..., 1): a mass per step)."""
     return force / mass + GRAVITY
 
 

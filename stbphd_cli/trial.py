@@ -7,7 +7,7 @@ plain arrays and dicts; run.py turns them into Parquet.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -32,8 +32,8 @@ from stbphd_cli.sim.gripper import build_plan
 from stbphd_cli.sim.meat import build_meat, mass_and_volume
 from stbphd_cli.sim.scenario import SimSpec, simulate_with_backend, trial_rngs
 from stbphd_cli.sim.sensors import obs_covariance, sense
-from stbphd_cli.streams import Measurements, Truth
-from stbphd_cli.units import from_cm
+from stbphd_cli.streams import Measurements, Truth, control_input
+from stbphd_cli.units import GRAVITY, from_cm
 
 load_plugins()
 
@@ -66,6 +66,7 @@ class TrialSpec(SimSpec):
     source: SourceParams
     recording: RecordingParams
     seed: int
+    online_mass: bool = False  # mass=auto: the filters estimate the mass (run_online_mass)
 
 
 def resolve(cfg: DictConfig | TrialSpec) -> TrialSpec:
@@ -77,6 +78,7 @@ def resolve(cfg: DictConfig | TrialSpec) -> TrialSpec:
         T=float(cfg.T),
         tau=float(cfg.tau),
         seed=int(cfg.seed),
+        online_mass=cfg.get("mass") == "auto",
     )
 
 
@@ -133,7 +135,7 @@ def prior(spec: DictConfig | TrialSpec, truth: Truth, rng: np.random.Generator):
 
 def recorded_scenario(spec: TrialSpec, rngs) -> tuple[Truth, Measurements, np.ndarray]:
     """Truth (NaN where the recording has none), measurements and prior mean."""
-    mass, _ = mass_and_volume(spec.meat)
+    mass = None if spec.online_mass else mass_and_volume(spec.meat)[0]
     rec = readers.load(spec.recording, spec.tau, mass, spec.meat.initial_speed_cm_s)
     n = rec.t.size
     nan = np.full((n + 1, 3), np.nan)
@@ -173,8 +175,13 @@ def trial_arrays(
     cog_seconds = float("nan")  # measured for the open-loop simulator only
     if spec.source.name == "recording":
         truth, meas, m0 = recorded_scenario(spec, rngs)
-        filt, model = build_filter(spec, mass, x0_known=m0)
-        trace = run_filter(filt, model, meas, m0, prior_cov(spec.filter), rngs["particles"])
+        P0 = prior_cov(spec.filter)
+        if spec.online_mass:  # quasi-static: the apparent gravity is g
+            g_app = np.broadcast_to(GRAVITY, meas.force.shape)
+            trace, model = run_online_mass(spec, meas, g_app, m0, P0, m0, rngs["particles"])
+        else:
+            filt, model = build_filter(spec, mass, x0_known=m0)
+            trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
         tilts = rates = np.full((meas.available.size, 2), np.nan)
     else:
         world = spec.world
@@ -203,12 +210,45 @@ def trial_arrays(
             cog_seconds = backend.cog_seconds(n_steps)
             meas = sense(truth, spec.sensor, spec.dropout, rngs, world, draws, tau)
             m0, P0 = prior(spec, truth, rngs["filter"])
-            trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
+            if spec.online_mass:  # the plan's acceleration over each step is known
+                g_app = GRAVITY - np.diff(truth.grip_vel, axis=0) / tau
+                x0 = known_start(spec)
+                trace, model = run_online_mass(spec, meas, g_app, m0, P0, x0, rngs["particles"])
+            else:
+                trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
     graded = spec.source.name == "simulator"
     arrays = results.from_trial(
         trial, truth, meas, trace, m0, model.mass, cog_seconds, tilts, rates, graded
     )
     return arrays, truth, meas, trace
+
+
+def run_online_mass(
+    spec: TrialSpec,
+    meas: Measurements,
+    g_app: np.ndarray,
+    m0: np.ndarray,
+    P0: np.ndarray,
+    x0_known: np.ndarray,
+    rng: np.random.Generator,
+) -> tuple[Trace, Any]:
+    """mass=auto: the filter is not told the mass. It is estimated step by step from the
+    wrench (recordings/identify.track_mass over the force samples with the apparent gravity
+    g_app = g - a (N, 3) of each step, with the force bias); step k's control input is
+    u_k = (F_k - b_k) / M_k + g, and the mass estimate's error enters the process noise as
+    force noise: the filter's force_std^2 becomes force_std^2 + mean_k |F_k|^2 (se_k /
+    M_k)^2 (u's error -F dM / M^2, per axis, bounded by the force's norm). The model
+    carries the last estimate."""
+    from stbphd_cli.recordings.identify import track_mass
+
+    sc = spec.sensor
+    M, se, bias = track_mass(meas.force, g_app, float(sc.force_std), float(sc.force_bias_std))
+    ok = np.isfinite(meas.force).all(axis=1)
+    extra = np.mean(np.sum(meas.force[ok] ** 2, axis=1) * (se[ok] / M[ok]) ** 2)
+    noisy = replace(spec, sensor=replace(sc, force_std=float(np.sqrt(sc.force_std**2 + extra))))
+    filt, model = build_filter(noisy, float(M[-1]), x0_known=x0_known)
+    u = control_input(meas.force - bias, M[:, None])
+    return run_filter(filt, model, meas, m0, P0, rng, u=u), model
 
 
 def run_trial(

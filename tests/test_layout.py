@@ -63,6 +63,7 @@ BASE = {
 }
 TOP = {
     "stbphd_cli.engine",
+    "stbphd_cli.identify",
     "stbphd_cli.results",
     "stbphd_cli.config",
     "stbphd_cli.trial",

@@ -230,6 +230,7 @@ def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
         "synthetic_grasp.csv",
         "synthetic_grasp_no_truth.csv",
         "synthetic_grasp_wrench_only.csv",
+        "synthetic_poses.csv",
     ):
         pd.testing.assert_frame_equal(
             pd.read_csv(tmp_path / name), pd.read_csv(DATA / name), **same
@@ -244,7 +245,12 @@ def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
     from stbphd_cli.recordings.readers import read_bag
 
     rc = OmegaConf.create(
-        {"wrench_topic": "/ft_sensor/wrench", "cog_topic": "/cog", "truth_topic": "/cog_truth"}
+        {
+            "wrench_topic": "/ft_sensor/wrench",
+            "cog_topic": "/cog",
+            "truth_topic": "/cog_truth",
+            "pose_topic": None,
+        }
     )
     pd.testing.assert_frame_equal(
         read_bag(tmp_path / "synthetic_grasp_bag", rc),

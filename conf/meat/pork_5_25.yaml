@@ -4,7 +4,7 @@
 mass: 5.25
 meat:
   name: pork_5_25
-  mass: ${mass}
+  mass: ${cut_mass:${mass},5.25}
   volume: null
   rho0: 975.0
   aspect: [2.0, 1.5, 1.0]

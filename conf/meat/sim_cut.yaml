@@ -4,7 +4,7 @@
 mass: null
 meat:
   name: sim_cut
-  mass: ${mass}
+  mass: ${cut_mass:${mass}}
   volume: 0.03
   rho0: 975.0
   aspect: [1.0, 1.0, 1.0]

@@ -177,10 +177,12 @@ def run_filter(
     m0: np.ndarray,
     P0: np.ndarray,
     rng: np.random.Generator | None = None,
+    u: np.ndarray | None = None,
 ) -> Trace:
-    """Drive `filt` over the stream (its `run`); time only the filter's own work."""
+    """Drive `filt` over the stream (its `run`); time only the filter's own work. The
+    control input is u = F / model.mass + g unless given (N, 3) (mass=auto: F / M_k + g)."""
     check_stream(meas)
-    u = control_input(meas.force, model.mass)
+    u = control_input(meas.force, model.mass) if u is None else u
     t0 = time.perf_counter()
     out = filt.run(u, meas, m0, P0, rng)
     seconds = time.perf_counter() - t0

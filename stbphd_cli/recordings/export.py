@@ -14,10 +14,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stbphd_cli.recordings.readers import COG, FORCE, GRIP, PRIOR, TORQUE, TRUE, XYZ, RecordingError
+from stbphd_cli.recordings.readers import (
+    COG,
+    FORCE,
+    GRIP,
+    PRIOR,
+    QUAT,
+    TORQUE,
+    TRUE,
+    XYZ,
+    RecordingError,
+)
 
 FORMATS = ("csv", "parquet", "rosbag")
-TOPICS = {"wrench": "/ft_sensor/wrench", "cog": "/cog", "truth": "/cog_truth"}
+TOPICS = {
+    "wrench": "/ft_sensor/wrench",
+    "cog": "/cog",
+    "truth": "/cog_truth",
+    "pose": "/ft_sensor/pose",
+}
 
 
 def recording_frame(run_dir: Path, trial: int) -> pd.DataFrame:
@@ -63,7 +78,9 @@ def prior_of(steps: pd.DataFrame, row: pd.Series) -> list[float]:
 
 
 def write_bag(df: pd.DataFrame, path: Path) -> None:
-    """WrenchStamped on /ft_sensor/wrench, PointStamped on /cog and /cog_truth."""
+    """WrenchStamped on /ft_sensor/wrench, PointStamped on /cog and /cog_truth (where the
+    table has those columns), PoseStamped on /ft_sensor/pose (the sensor's orientation,
+    where it has qx..qw)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -71,12 +88,19 @@ def write_bag(df: pd.DataFrame, path: Path) -> None:
     Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
     Vec, Point = ts.types["geometry_msgs/msg/Vector3"], ts.types["geometry_msgs/msg/Point"]
     Wrench, WS = ts.types["geometry_msgs/msg/Wrench"], ts.types["geometry_msgs/msg/WrenchStamped"]
-    PS = ts.types["geometry_msgs/msg/PointStamped"]
+    PS, Pose = ts.types["geometry_msgs/msg/PointStamped"], ts.types["geometry_msgs/msg/Pose"]
+    Quat, PoseS = (
+        ts.types["geometry_msgs/msg/Quaternion"],
+        ts.types["geometry_msgs/msg/PoseStamped"],
+    )
+    points = [(k, cols) for k, cols in (("cog", COG), ("truth", TRUE)) if set(cols) <= set(df)]
+    posed = set(QUAT) <= set(df)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        conns = {
-            k: w.add_connection(t, (WS if k == "wrench" else PS).__msgtype__, typestore=ts)
-            for k, t in TOPICS.items()
-        }
+        conns = {"wrench": w.add_connection(TOPICS["wrench"], WS.__msgtype__, typestore=ts)}
+        for k, _ in points:
+            conns[k] = w.add_connection(TOPICS[k], PS.__msgtype__, typestore=ts)
+        if posed:
+            conns["pose"] = w.add_connection(TOPICS["pose"], PoseS.__msgtype__, typestore=ts)
         for r in df.itertuples(index=False):
             ns = int(round(r.time * 1e9))
             hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="world")
@@ -87,11 +111,18 @@ def write_bag(df: pd.DataFrame, path: Path) -> None:
                 ),
             )
             w.write(conns["wrench"], ns, ts.serialize_cdr(msg, WS.__msgtype__))
-            for key, cols in (("cog", COG), ("truth", TRUE)):
+            for key, cols in points:
                 p = [getattr(r, c) for c in cols]
                 if np.isfinite(p).all():
                     m = PS(header=hdr, point=Point(x=p[0], y=p[1], z=p[2]))
                     w.write(conns[key], ns, ts.serialize_cdr(m, PS.__msgtype__))
+            if posed:
+                pose = Pose(
+                    position=Point(x=0.0, y=0.0, z=0.0),
+                    orientation=Quat(x=r.qx, y=r.qy, z=r.qz, w=r.qw),
+                )
+                m = PoseS(header=hdr, pose=pose)
+                w.write(conns["pose"], ns, ts.serialize_cdr(m, PoseS.__msgtype__))
 
 
 def bag_overrides(run_dir: Path, trial: int) -> list[str]:

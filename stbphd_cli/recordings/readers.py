@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from stbphd_cli.fields import param
+from stbphd_cli.recordings.errors import RecordingError
 from stbphd_cli.streams import Measurements
 from stbphd_cli.units import GRAVITY, from_cm
 
@@ -31,6 +32,7 @@ XYZ = ("x", "y", "z")
 FORCE, TORQUE = ["fx", "fy", "fz"], ["tx", "ty", "tz"]
 GRIP, COG, TRUE = [f"grip_{a}" for a in XYZ], [f"cog_{a}" for a in XYZ], [f"true_{a}" for a in XYZ]
 PRIOR = ["prior_t"] + [f"prior_{a}" for a in XYZ] + [f"prior_v{a}" for a in XYZ]
+QUAT = ["qx", "qy", "qz", "qw"]  # recordings/orientation.py
 BAG_SUFFIXES = (".mcap", ".db3")
 
 
@@ -52,6 +54,19 @@ class RecordingParams:
     sensor_rotation_rpy_deg: List[float] = param(
         [0.0, 0.0, 0.0], length=3, allowed="3 angles", unit="deg"
     )
+    wrench_frame: str = param(
+        "sensor",
+        choices=("sensor", "world"),
+        doc="the axes of the wrench columns: the sensor's (rotated by the orientation) or "
+        "the world's",
+    )
+    pose_topic: Optional[str] = None  # geometry_msgs/PoseStamped: the sensor's orientation (bags)
+    force_bias_n: List[float] = param(
+        [0.0, 0.0, 0.0], length=3, allowed="3 values", unit="N", doc="sensor-frame bias removed"
+    )
+    torque_bias_nm: List[float] = param(
+        [0.0, 0.0, 0.0], length=3, allowed="3 values", unit="N m", doc="sensor-frame bias removed"
+    )
     sensor_offset_cm: List[float] = param(
         [0.0, 0.0, 0.0], length=3, allowed="3 coordinates", unit="cm", doc="from grip_*"
     )
@@ -66,10 +81,6 @@ class RecordingParams:
         None, nullable=True, length=6, allowed="6 values (or null)"
     )
     prior_t: Optional[float] = param(None, nullable=True, unit="s")
-
-
-class RecordingError(ValueError):
-    """A recording that cannot be used; the message names the file, problem and place."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +144,12 @@ def read_bag(path: Path, rc: RecordingParams) -> pd.DataFrame:
             f"{path}: reading ROS 2 bags needs the optional extra: pip install 'stbphd[ros]'"
         ) from None
     bag = path if path.is_dir() else path.parent  # a bag is a folder; a file inside names it too
-    topics = {"wrench": rc.wrench_topic, "cog": rc.cog_topic, "truth": rc.truth_topic}
+    topics = {
+        "wrench": rc.wrench_topic,
+        "cog": rc.cog_topic,
+        "truth": rc.truth_topic,
+        "pose": rc.pose_topic,
+    }
     rows: dict[str, dict[float, list[float]]] = {k: {} for k in topics}
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
         names = {c.topic for c in reader.connections}
@@ -151,13 +167,16 @@ def read_bag(path: Path, rc: RecordingParams) -> pd.DataFrame:
             if wanted[conn.topic] == "wrench":
                 f, tq = msg.wrench.force, msg.wrench.torque
                 rows["wrench"][stamp] = [f.x, f.y, f.z, tq.x, tq.y, tq.z]
+            elif wanted[conn.topic] == "pose":
+                q = msg.pose.orientation
+                rows["pose"][stamp] = [q.x, q.y, q.z, q.w]
             else:
                 p = msg.point
                 rows[wanted[conn.topic]][stamp] = [p.x, p.y, p.z]
     df = pd.DataFrame(
         [[t, *v] for t, v in sorted(rows["wrench"].items())], columns=["time", *FORCE, *TORQUE]
     )
-    for key, cols in (("cog", COG), ("truth", TRUE)):
+    for key, cols in (("cog", COG), ("truth", TRUE), ("pose", QUAT)):
         if rows[key]:
             side = pd.DataFrame(
                 [[t, *v] for t, v in sorted(rows[key].items())], columns=["time", *cols]
@@ -281,11 +300,14 @@ def wrench_cog(F: np.ndarray, tq: np.ndarray, grip: np.ndarray, along_m: float) 
     return grip + d_perp + along_m * F / np.sqrt(F2)
 
 
-def load(rc: RecordingParams, tau: float, mass: float, initial_speed_cm_s: float) -> Recording:
+def load(
+    rc: RecordingParams, tau: float, mass: float | None, initial_speed_cm_s: float
+) -> Recording:
     """Read, validate and grid a recording: the measurement stream and what truth it has.
-    tau (s): the sampling period; mass (kg): the cut's, for the static force check;
+    tau (s): the sampling period; mass (kg): the cut's, for the static force check (None:
+    not known, mass=auto);
     initial_speed_cm_s: the lift speed the prior starts from when the file has none."""
-    from scipy.spatial.transform import Rotation
+    from stbphd_cli.recordings.orientation import sensor_orientation, wrench_in_world
 
     path = Path(str(rc.path)).expanduser()
     tau = float(tau)
@@ -294,10 +316,10 @@ def load(rc: RecordingParams, tau: float, mass: float, initial_speed_cm_s: float
     check_values(path, df)
     t = df["time"].to_numpy(dtype=float)
     check_time(path, t, tau, bool(rc.resample))
-    R = Rotation.from_euler("xyz", list(rc.sensor_rotation_rpy_deg), degrees=True).as_matrix()
-    sign = float(rc.force_sign)
-    F = sign * df[FORCE].to_numpy(dtype=float) @ R.T
-    tq = sign * df[TORQUE].to_numpy(dtype=float) @ R.T
+    R = sensor_orientation(path, df, rc)
+    F, tq = wrench_in_world(
+        df[FORCE].to_numpy(dtype=float), df[TORQUE].to_numpy(dtype=float), R, rc
+    )
     if float(rc.tare_s) > 0:
         unloaded = t < t[0] + float(rc.tare_s)
         if unloaded.all() or not unloaded.any():
@@ -311,7 +333,8 @@ def load(rc: RecordingParams, tau: float, mass: float, initial_speed_cm_s: float
             tq[~unloaded],
             t[~unloaded],
         )
-    check_static_force(path, F, mass)
+    if mass is not None:  # mass=auto: nothing to check against
+        check_static_force(path, F, mass)
     offset = from_cm(rc.sensor_offset_cm)
     if set(COG) <= set(df.columns):
         obs = df[COG].to_numpy(dtype=float)

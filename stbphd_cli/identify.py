@@ -1,0 +1,183 @@
+"""`stbphd identify RECORDING [recording.KEY=VALUE ...] [--out load.yaml]`: the held load
+(mass, CoG in the sensor frame, force and torque bias, each with its standard error) from
+the static stretches of a recording (recordings/identify.py), as a table and a YAML file
+that `stbphd run load=PATH` takes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from stbphd_cli.recordings.identify import (
+    LoadEstimate,
+    StaticRule,
+    gravity_in_sensor,
+    label_runs,
+    static_stretches,
+)
+from stbphd_cli.recordings.identify import identify_load as solve
+from stbphd_cli.recordings.readers import (
+    FORCE,
+    TORQUE,
+    RecordingError,
+    RecordingParams,
+    read_table,
+)
+
+LOAD_KEYS = ("mass_kg", "cog_m", "force_bias_n", "torque_bias_nm")
+
+
+def recording_params(path: str, overrides: list[str]) -> RecordingParams:
+    """RecordingParams of `path` with `recording.KEY=VALUE` overrides, typed by OmegaConf
+    and range-checked (a bad one raises ValueError naming it)."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.fields import ranges
+
+    dots = []
+    for o in overrides:
+        key, eq, value = o.partition("=")
+        if not eq or not key.startswith("recording."):
+            raise ValueError(f"{o}: expected recording.KEY=VALUE")
+        dots.append(f"{key.removeprefix('recording.')}={value}")
+    try:
+        node = OmegaConf.merge(OmegaConf.structured(RecordingParams), OmegaConf.from_dotlist(dots))
+    except OmegaConfBaseException as e:
+        raise ValueError(" ".join(str(e).split("\n")[0].split())) from None
+    node.path = path
+    rc = RecordingParams(**OmegaConf.to_container(node))
+    for name, rng in ranges(RecordingParams):
+        if not rng.accepts(getattr(rc, name)):
+            raise ValueError(f"recording.{name}={getattr(rc, name)!r}: must be {rng.describe()}")
+    return rc
+
+
+def identify_recording(
+    rc: RecordingParams,
+    rule: StaticRule | None = None,
+    static_column: str | None = None,
+    max_condition: float = 30.0,
+) -> LoadEstimate:
+    """Read the recording, find its static stretches (the rule, or a 0/1 column) and
+    solve for the load. Raises RecordingError on a bad file or too few static samples."""
+    from stbphd_cli.recordings.orientation import sensor_orientation, wrench_in_sensor
+
+    rule = StaticRule() if rule is None else rule
+    path = Path(str(rc.path)).expanduser()
+    df = read_table(path, rc)
+    missing = [c for c in ["time", *FORCE, *TORQUE] if c not in df.columns]
+    if missing:
+        raise RecordingError(f"{path}: missing column(s) {', '.join(missing)}")
+    for c in ["time", *FORCE, *TORQUE]:
+        v = df[c].to_numpy(dtype=float)
+        if not np.isfinite(v).all():
+            i = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise RecordingError(f"{path}: non-finite value in column {c!r} at row {i + 1}")
+    t = df["time"].to_numpy(dtype=float)
+    if (np.diff(t) <= 0).any():
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise RecordingError(f"{path}: time does not increase at row {i + 2}")
+    R = sensor_orientation(path, df, rc)
+    F_s, T_s = wrench_in_sensor(
+        df[FORCE].to_numpy(dtype=float), df[TORQUE].to_numpy(dtype=float), R, rc
+    )
+    if static_column is not None:
+        if static_column not in df.columns:
+            raise RecordingError(f"{path}: no column {static_column!r} (--static-column)")
+        labels = label_runs(df[static_column].fillna(0).to_numpy() != 0, 1)
+    else:
+        labels = static_stretches(t, F_s, R, rule)
+    keep = labels >= 0
+    if keep.sum() < 4:
+        raise RecordingError(
+            f"{path}: {int(keep.sum())} static samples (rule: {rule}); hold the load still at "
+            "several poses, relax the rule (--force-rate, --angular-rate) or give --static-column"
+        )
+    g_s = gravity_in_sensor(np.ascontiguousarray(R[keep]))
+    return solve(F_s[keep], T_s[keep], g_s, labels[keep], max_condition)
+
+
+def table(est: LoadEstimate, title: str):
+    """The estimate as a rich Table: value, standard error and 95 % interval."""
+    from rich.table import Table
+
+    tab = Table(title=title)
+    for col in ("parameter", "estimate", "std. error", "95 % interval"):
+        tab.add_column(col, justify="left" if col == "parameter" else "right")
+    rows = [("mass (kg)", [est.mass_kg], [est.mass_kg_se])]
+    for name, unit, v, se in (
+        ("CoG", "m", est.cog_m, est.cog_m_se),
+        ("force bias", "N", est.force_bias_n, est.force_bias_n_se),
+        ("torque bias", "N m", est.torque_bias_nm, est.torque_bias_nm_se),
+    ):
+        rows += [(f"{name} {a} ({unit})", [v[i]], [se[i]]) for i, a in enumerate("xyz")]
+    for name, (v,), (se,) in rows:
+        tab.add_row(name, f"{v:.5g}", f"{se:.2g}", f"[{v - 1.96 * se:.5g}, {v + 1.96 * se:.5g}]")
+    tab.caption = (
+        f"{est.n_samples} static samples in {est.pose_rms.shape[0]} stretches; residual rms "
+        f"{est.force_rms_n:.3g} N, {est.torque_rms_nm:.3g} N m; condition number "
+        f"{est.condition:.3g}"
+    )
+    return tab
+
+
+def pose_table(est: LoadEstimate):
+    """The residual rms of every static stretch (a bad pose stands out)."""
+    from rich.table import Table
+
+    tab = Table(title="residual per pose")
+    for col in ("pose", "samples", "force rms (N)", "torque rms (N m)"):
+        tab.add_column(col, justify="right")
+    for i, (n, f, t) in enumerate(est.pose_rms):
+        tab.add_row(str(i), str(int(n)), f"{f:.3g}", f"{t:.3g}")
+    return tab
+
+
+def read_load(path: str) -> dict:
+    """A load file of `stbphd identify --out` (or written by hand: mass_kg at least),
+    validated: ValueError names the file and the problem."""
+    import yaml
+
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise ValueError(f"load={path}: no such file")
+    try:
+        d = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"load={path}: not YAML ({' '.join(str(e).split())})") from None
+    if not isinstance(d, dict) or "mass_kg" not in d:
+        raise ValueError(f"load={path}: must be a mapping with mass_kg (stbphd identify --out)")
+    out = {}
+    for k in LOAD_KEYS:
+        if k not in d:
+            continue
+        try:
+            v = np.asarray(d[k], dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"load={path}: {k}={d[k]!r} is not a number") from None
+        if v.shape != (() if k == "mass_kg" else (3,)) or not np.isfinite(v).all():
+            want = "a finite number" if k == "mass_kg" else "3 finite numbers"
+            raise ValueError(f"load={path}: {k}={d[k]!r}: must be {want}")
+        out[k] = float(v) if k == "mass_kg" else [float(x) for x in v]
+    if not out["mass_kg"] > 0:
+        raise ValueError(f"load={path}: mass_kg={out['mass_kg']}: must be > 0")
+    return out
+
+
+def apply_load(cfg):
+    """The composed config with its load file in place (load=PATH; in place, returned):
+    meat.mass := mass_kg (the cut's mass: the simulator's and the filter's; a recording's
+    filter mass), and for a recording recording.force_bias_n / torque_bias_nm := the
+    file's biases (sensor frame), which the reader removes. The resolved config written
+    with the results then says what ran."""
+    if not cfg.get("load"):
+        return cfg
+    d = read_load(str(cfg.load))
+    cfg.meat.mass = d["mass_kg"]
+    if cfg.source.name == "recording":
+        for k in ("force_bias_n", "torque_bias_nm"):
+            if k in d:
+                cfg.recording[k] = d[k]
+    return cfg
