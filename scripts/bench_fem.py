@@ -76,9 +76,9 @@ def main() -> None:
         help="fresh processes (and caches) per row; the table shows medians",
     )
     args = ap.parse_args()
-    from stbphd_cli.dynamics.sparse import have_cholmod
+    from stbphd_cli.dynamics.sparse import available
 
-    print(f"sparse Cholesky: {'CHOLMOD' if have_cholmod() else 'scipy splu (no CHOLMOD)'}\n")
+    print(f"sparse Cholesky: {available()[0]} (this install has: {', '.join(available())})\n")
     print(
         "| backend | mode | threads | nodes | elements | DOF | set-up s | cached set-up s | "
         "100-step trial ms | peak MiB |"

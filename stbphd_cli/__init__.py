@@ -25,5 +25,15 @@ def _numba_cache_dir() -> str:
     return str(base / h.hexdigest()[:16])
 
 
+# MKL (PARDISO, the `fem` extra) reproducible run to run: without it the threaded
+# factorisation's results differ in the last bits between processes (measured 5e-15 m).
+os.environ.setdefault("MKL_CBWR", "AUTO,STRICT")
+
 # Set before numba is first imported (it reads the variable once); a user's own setting wins.
-os.environ.setdefault("NUMBA_CACHE_DIR", _numba_cache_dir())
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+    try:  # private: numba's index files are pickles
+        os.makedirs(os.environ["NUMBA_CACHE_DIR"], mode=0o700, exist_ok=True)
+        os.chmod(os.environ["NUMBA_CACHE_DIR"], 0o700)
+    except OSError:
+        pass

@@ -1,7 +1,9 @@
 """A process-safe on-disk cache of named numpy arrays (for expensive set-ups such as
 factorisations and reduced bases): entries are keyed by a hash of their inputs, written to a
 temporary file and renamed into place under a file lock (filelock), and carry a checksum of
-their content, so a truncated or corrupt entry is detected and rebuilt, never loaded.
+their content, so a truncated or corrupt entry is detected and rebuilt, never loaded. The
+checksum detects corruption, not tampering: anyone who can write the cache directory can
+write an entry with a matching checksum (keep `dynamics.cache_dir` private).
 
     arrays = cached(cache_dir, {"what": "modes", "n": 31, "E": 3e6}, build)
 """

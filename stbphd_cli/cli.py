@@ -81,6 +81,19 @@ def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
 
 
+def added_keys(overrides: list[str]) -> str | None:
+    """`+key=value` / `++key=value` add keys the schema does not have (a typo the run
+    would ignore, and a changed config hash): refused unless they are Hydra's own."""
+    for o in overrides:
+        key = o.lstrip("+").split("=", 1)[0]
+        if o.startswith("+") and not key.startswith("hydra"):
+            return (
+                f"{o}: adds a key the config does not have; set an existing one without the "
+                "+ (stbphd run --cfg job lists them)"
+            )
+    return None
+
+
 def _missing(e) -> str:
     """A MissingConfigException as one line: the unknown option and the available ones."""
     group = os.path.dirname(e.missing_cfg_file or "")
@@ -128,6 +141,9 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
 
     from stbphd_cli.config import validate
 
+    problem = added_keys(overrides)
+    if problem:
+        return problem
     try:
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
             jobs = job_overrides(overrides, multirun)
@@ -164,8 +180,12 @@ def run_once(overrides: list[str]) -> int:
     from omegaconf.errors import OmegaConfBaseException
 
     from stbphd_cli.config import validate
+    from stbphd_cli.lock import Busy, DirLock, Unusable
     from stbphd_cli.run import task
 
+    problem = added_keys(overrides)
+    if problem:
+        return fail(problem)
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
         hydra = GlobalHydra.instance().hydra
         try:
@@ -185,6 +205,11 @@ def run_once(overrides: list[str]) -> int:
         os.environ[TOTAL_ENV] = "1"
         callbacks = Callbacks(cfg)
         FAILED.clear()
+        lock = DirLock(cfg.hydra.run.dir)
+        try:  # before Hydra writes .hydra/ into it
+            lock.acquire()
+        except (Busy, Unusable) as e:
+            return fail(str(e))
 
         def go() -> None:
             callbacks.on_run_start(config=cfg, config_name="config")
@@ -198,7 +223,10 @@ def run_once(overrides: list[str]) -> int:
             callbacks.on_run_end(config=cfg, config_name="config", job_return=ret)
             _ = ret.return_value  # re-raises the job's exception
 
-        run_and_report(go)
+        try:
+            run_and_report(go)
+        finally:
+            lock.release()
     return 0
 
 

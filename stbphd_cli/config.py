@@ -71,10 +71,10 @@ class RunSchema:
     mass: Any = param(
         None,
         nullable=True,
-        rule=lambda v: v == AUTO or (_number(v) and v > 0),
+        rule=lambda v: v == AUTO or (_number(v) and 0.01 <= v <= 1000),
         unit="kg",
-        allowed="> 0, null (the preset's mass, or rho0 * volume) or auto (the filters "
-        "estimate it online from the wrench)",
+        allowed="in [0.01, 1000], null (the preset's mass, or rho0 * volume) or auto (the "
+        "filters estimate it online from the wrench)",
     )
     load: Optional[str] = param(
         None,
@@ -87,7 +87,7 @@ class RunSchema:
     trials: int = param(
         20, ge=1, le=2**32, allowed="an integer in [1, 2^32]", doc="trials 0 .. trials-1"
     )
-    T: float = param(5.0, gt=0, unit="s", doc="tracking duration")
+    T: float = param(5.0, gt=0, unit="s", doc="tracking duration (T / tau steps: 2 .. MAX_STEPS)")
     tau: float = param(0.05, gt=0, unit="s", doc="sampling period")
     progress: bool = True
     tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
@@ -138,6 +138,65 @@ def _fmt(v: Any) -> str:
     return str(v) if isinstance(v, (list, dict)) else repr(v)
 
 
+MAX_STEPS = 1_000_000  # steps of tau a trial may have (T / tau)
+MEMORY_SHARE = 0.8  # of the machine's available memory a run may plan to use
+
+
+def steps_of(cfg: DictConfig) -> int:
+    return int(round(float(cfg.T) / float(cfg.tau)))
+
+
+def memory_estimate(cfg: DictConfig) -> tuple[float, str]:
+    """Bytes a run will hold at once, and what it is made of: a chunk of trials' steps
+    (the engine's arrays ~1.5 kB a trial-step, plus 100 B per clutter point), the summary
+    rows (~1 kB a trial), the particles of a particle filter, and a mesh's factorisation
+    (~20 kB a node, a generous bound for a sparse Cholesky of 3 dof a node)."""
+    n, trials = steps_of(cfg), int(cfg.trials)
+    B = min(trials, int(cfg.chunk)) if cfg.engine != "per_trial" else 1
+    clutter = float(cfg.sensor.clutter_rate)
+    parts = {
+        "steps": B * n * (1500.0 + 100.0 * clutter),
+        "summary": trials * 1000.0,
+        "particles": float(cfg.filter.get("particles", 0)) * 6 * 8 * 8 * max(1.0, clutter),
+        "mesh": 20e3 * float(cfg.dynamics.get("nodes", 0)) ** 3,
+    }
+    what = f"{B} trials at a time x {n} steps, clutter {clutter:g}"
+    return sum(parts.values()), what
+
+
+def available_memory() -> float:
+    """MemAvailable of /proc/meminfo (bytes); inf where unknown."""
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return float("inf")
+
+
+def derived_checks(cfg: DictConfig) -> list[str]:
+    """What no single field says: tau < T, 2 <= T / tau <= MAX_STEPS, and the run's memory
+    estimate within MEMORY_SHARE of the machine's available memory."""
+    T, tau = float(cfg.T), float(cfg.tau)
+    if not tau < T:
+        return [f"tau={tau}: must be < T={T}"]
+    n = steps_of(cfg)
+    if n < 2:
+        return [f"T={T}: must give at least 2 steps of tau={tau} (T / tau = {T / tau:.3g})"]
+    if n > MAX_STEPS:
+        return [f"T={T}: gives {n:,} steps of tau={tau}; at most {MAX_STEPS:,} (lower T)"]
+    need, what = memory_estimate(cfg)
+    have = available_memory()
+    if need > MEMORY_SHARE * have:
+        return [
+            f"trials={cfg.trials}: the run would hold about {need / 2**30:.1f} GiB ({what}); "
+            f"this machine has {have / 2**30:.1f} GiB available (a run may plan "
+            f"{MEMORY_SHARE:.0%}): lower chunk, T, the clutter rate or the particles"
+        ]
+    return []
+
+
 def validate(cfg: DictConfig) -> list[str]:
     """Every range violation in a composed config, as 'key=value: must be ...' lines."""
     errors: list[str] = []
@@ -162,6 +221,7 @@ def validate(cfg: DictConfig) -> list[str]:
                 errors.append(f"{prefix}{name}={_fmt(_plain(node[name]))}: must be {allowed}")
         if not key and errors:  # a bad shorthand: the sections it feeds would only repeat it
             return errors
+    errors += derived_checks(cfg)
     if cfg.source.name == "recording" and not is_ideal(resolve_section(cfg, "world")):
         errors.append(
             f"world={cfg.world.name}: a recording is its own world; the world knobs "

@@ -21,6 +21,7 @@ from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.identify import apply_load
 from stbphd_cli.io import ParquetChunks, write_parquet
+from stbphd_cli.lock import Busy, DirLock
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.sim.meat import mass_and_volume
@@ -193,6 +194,21 @@ def task(cfg: DictConfig) -> None:
     out_dir = Path(hc.runtime.output_dir)
     overrides = list(hc.overrides.task)
     multirun = hc.mode == RunMode.MULTIRUN
+    lock = DirLock(out_dir)
+    try:  # a single run holds it already (cli.run_once: re-entrant)
+        lock.acquire()
+    except Busy as e:
+        if not multirun:
+            raise
+        log.info("skipped: %s (another sweep is running this job)", e)
+        return
+    try:
+        _task(cfg, hc, out_dir, overrides, multirun)
+    finally:
+        lock.release()
+
+
+def _task(cfg: DictConfig, hc, out_dir: Path, overrides: list[str], multirun: bool) -> None:
     console = Console(stderr=True)
     if sweep.clean_temp(out_dir):
         log.info("removed temporary files of an earlier, interrupted run of this job")

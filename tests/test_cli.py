@@ -75,10 +75,10 @@ def test_same_command_gives_identical_data(tmp_path):
     "arg, needle",
     [
         ("loss=1.5", "loss=1.5: must be in [0, 1)"),
-        ("mass=-1", "mass=-1: must be > 0"),
+        ("mass=-1", "mass=-1: must be in [0.01, 1000]"),
         (
             "mass=heavy",
-            "mass='heavy': must be > 0, null (the preset's mass, or rho0 * volume) or auto",
+            "mass='heavy': must be in [0.01, 1000], null (the preset's mass, or rho0 * volume)",
         ),
         ("gamma=2", "gamma=2.0: must be in [0, 1]"),
         (

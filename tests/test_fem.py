@@ -190,13 +190,18 @@ def test_reduced_model_agrees_with_the_full_solve(make_cfg):
 def test_ritz_vector_basis_equals_the_eigenvector_basis(make_cfg):
     """The default reference basis (load-dependent Ritz vectors, a few block solves) gives
     the trajectory of the exact lowest modes (shift-invert Lanczos): measured at 9^3, CoG
-    within 7e-12 m and claw force within 2e-5 N; the lowest frequencies agree to 0.1 %."""
-    ov = ("dynamics.mode=reduced", "dynamics.cache_dir=null")
-    b_eig, eig, _ = fem_truth(make_cfg, *ov, "dynamics.basis=eigen")
-    b_rtz, rtz, _ = fem_truth(make_cfg, *ov, "dynamics.basis=ritz")
-    assert np.abs(rtz.cog - eig.cog).max() < 1e-9
-    assert np.abs(rtz.force - eig.force).max() < 1e-3
-    np.testing.assert_allclose(b_rtz.reduced.omega[:6], b_eig.reduced.omega[:6], rtol=1e-3)
+    within 7e-12 m and claw force within 2e-5 N; the lowest frequencies agree to 0.1 % --
+    with jittered claws: six evenly spaced nominal claws make the body symmetric, and a mode
+    the loads cannot excite (the 6th here) is rightly absent from their Ritz space while the
+    trajectory still agrees."""
+    for claws in ("true", "false"):
+        ov = ("dynamics.mode=reduced", "dynamics.cache_dir=null", f"dynamics.move_claws={claws}")
+        b_eig, eig, _ = fem_truth(make_cfg, *ov, "dynamics.basis=eigen")
+        b_rtz, rtz, _ = fem_truth(make_cfg, *ov, "dynamics.basis=ritz")
+        assert np.abs(rtz.cog - eig.cog).max() < 1e-9
+        assert np.abs(rtz.force - eig.force).max() < 1e-3
+        n = 6 if claws == "true" else 5
+        np.testing.assert_allclose(b_rtz.reduced.omega[:n], b_eig.reduced.omega[:n], rtol=1e-3)
 
 
 def test_ritz_vectors_are_mass_orthonormal_and_span_the_static_response():
@@ -239,6 +244,44 @@ def test_cholmod_and_superlu_give_the_same_solution():
     np.testing.assert_allclose(
         factorize(A)(b), factorize(A, prefer_cholmod=False)(b), rtol=1e-10, atol=1e-12
     )
+
+
+def test_every_available_solver_solves_the_projects_own_matrix(make_cfg):
+    """K + K_c of a 7^3 body with its claws (SPD, 1,029 DOF) and 24 right-hand sides: each
+    solver this install has (CHOLMOD, PARDISO, tuned SuperLU) against scipy's default
+    SuperLU, and its residual; `make` installs PARDISO (the fem extra), so the solver a
+    pip-only user gets is the tested one."""
+    from scipy.sparse.linalg import splu
+
+    from stbphd_cli.dynamics import sparse
+
+    backend, truth, plan = fem_truth(make_cfg, "dynamics.nodes=7")
+    A = backend.body.KKc
+    b = np.random.default_rng(1).normal(size=(A.shape[0], 24))
+    want = splu(A.tocsc()).solve(b)
+    have = sparse.available()
+    assert "splu" in have and ("pardiso" in have) == sparse.have_pardiso()
+    for name in have:
+        x = sparse.factorize(A, solver=name)(b)
+        assert x.shape == b.shape
+        np.testing.assert_allclose(x, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+        assert np.abs(A @ x - b).max() < 1e-9 * np.abs(b).max(), name
+        x1 = sparse.factorize(A, solver=name)(b[:, 0])
+        assert x1.shape == (A.shape[0],)
+    with pytest.raises(ValueError, match="solver='magic'"):
+        sparse.factorize(A, solver="magic")
+
+
+def test_claws_stay_nominal_unless_they_move(make_cfg):
+    """dynamics.move_claws=false (the default): the body's claw footprints at the nominal
+    angles in every trial, so K + K_c is the same matrix and factorised once per job; true:
+    at each trial's jittered contact points."""
+    KKc = {}
+    for move in ("false", "true"):
+        cfg = make_cfg("dynamics=fem", "dynamics.nodes=7", f"dynamics.move_claws={move}")
+        KKc[move] = [setup(cfg, trial_rngs(0, t))[2].body.KKc for t in (0, 1)]
+    assert (KKc["false"][0] != KKc["false"][1]).nnz == 0
+    assert (KKc["true"][0] != KKc["true"][1]).nnz > 0
 
 
 def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):

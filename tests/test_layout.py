@@ -60,6 +60,7 @@ BASE = {
     "stbphd_cli.io",
     "stbphd_cli.cache",
     "stbphd_cli.jit",
+    "stbphd_cli.lock",
 }
 TOP = {
     "stbphd_cli.engine",

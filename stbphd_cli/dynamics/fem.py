@@ -39,6 +39,14 @@ from stbphd_cli.sim.meat import MeatCut
 from stbphd_cli.units import GRAVITY, from_cm
 
 
+def claws_of(meat: MeatCut, params) -> np.ndarray:
+    """Where the body's claw footprints sit (n, 3): the trial's jittered contact points
+    with dynamics.move_claws, else the nominal ones (the same in every trial of a job)."""
+    if params.move_claws or meat.nominal_claws is None:
+        return meat.claws
+    return meat.nominal_claws
+
+
 def shape_key(meat: MeatCut) -> str:
     sh = meat.shape
     parts = [sh.kind, *(np.round(a, 12).tolist() for a in (sh.half, sh.k, sh.phi)), sh.eps]
@@ -74,6 +82,12 @@ class FemParams:
         "full",
         choices=("full", "reduced"),
         doc="full: implicit solve of every dof; reduced: modes + static correction",
+    )
+    move_claws: bool = param(
+        False,
+        doc="true: each trial's claws at its jittered angles (meat.claw_jitter_deg), one "
+        "factorisation of K + K_c per trial; false: at the nominal angles in every trial, "
+        "K + K_c factorised once per job (docs/method.md §9)",
     )
     modes: int = param(10, ge=1, doc="fixed-claw modes kept in the reduced model")
     basis: str = param(
@@ -283,7 +297,7 @@ class Fem:
             tuple(np.round(meat.dims, 12)),
             meat.E,
             meat.nu,
-            tuple(np.round(meat.claws - meat.centre0, 9).ravel()),
+            tuple(np.round(claws_of(meat, params) - meat.centre0, 9).ravel()),
             float(params.claw_radius_cm),
             float(params.claw_stiffness_n_m),
         )
@@ -336,7 +350,7 @@ class Fem:
         n_dof = K.shape[0]
         kc = np.zeros(n_dof)
         claw_nodes = []
-        for c in meat.claws:
+        for c in claws_of(meat, params):
             nodes, area = footprint(mesh, X, c, meat.centre0, from_cm(float(params.claw_radius_cm)))
             w = float(params.claw_stiffness_n_m) * area / area.sum()
             for d in range(3):

@@ -1,6 +1,9 @@
-"""Sparse SPD solves for the deformable backends: CHOLMOD (scikit-sparse) when it is
-installed -- `make cholmod` installs it where the machine allows -- else scipy's SuperLU,
-with one warning saying what that costs."""
+"""Sparse SPD solves for the deformable backends, the fastest available first:
+CHOLMOD (scikit-sparse; `make cholmod` builds it where the machine allows), then Intel MKL
+PARDISO (pypardiso, the `fem` extra: wheels only, what a pip-only user gets), then scipy's
+SuperLU tuned for a symmetric matrix (the minimum-degree ordering of A^T + A, symmetric
+mode, no pivoting: 2.7-3x faster than its default COLAMD here). The choice is logged once.
+Measured at 31^3 nodes (K + K_c, 89,373 DOF, 24 right-hand sides; docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -14,7 +17,8 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 log = logging.getLogger("stbphd")
-_WARNED: list[bool] = []
+_LOGGED: set[str] = set()
+SOLVERS = ("cholmod", "pardiso", "splu")
 
 
 def openblas_coretype(cpuinfo: str = "/proc/cpuinfo") -> str | None:
@@ -56,16 +60,68 @@ def have_cholmod() -> bool:
     return cholmod_cholesky() is not None
 
 
-def factorize(A: sp.spmatrix, prefer_cholmod: bool = True) -> Callable[[np.ndarray], np.ndarray]:
-    """A solver x = solve(b) for the symmetric positive definite A (b may be (n,) or (n, k))."""
-    A = sp.csc_matrix(A)
-    cholesky = cholmod_cholesky() if prefer_cholmod else None
-    if cholesky is not None:
-        return cholesky(A)
-    if not _WARNED:
-        _WARNED.append(True)
-        log.warning(
-            "CHOLMOD (scikit-sparse) is not installed: using scipy's splu, which at "
-            "31^3 nodes needs minutes and ~9 GiB per factorisation; `make cholmod` installs it"
-        )
-    return splu(A).solve
+def have_pardiso() -> bool:
+    try:
+        import pypardiso  # noqa: F401
+    except (ImportError, OSError):  # OSError: the MKL runtime library did not load
+        return False
+    return True
+
+
+def available() -> list[str]:
+    """The solvers this install has, fastest first."""
+    have = {"cholmod": have_cholmod(), "pardiso": have_pardiso(), "splu": True}
+    return [s for s in SOLVERS if have[s]]
+
+
+def pardiso_factor(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
+    """PARDISO's Cholesky (mtype 2: real SPD, which reads the upper triangle only)."""
+    from pypardiso import PyPardisoSolver
+
+    U = sp.triu(A, format="csr")
+    U.sort_indices()
+    solver = PyPardisoSolver(mtype=2)
+    solver.factorize(U)
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        b = np.asarray(b, dtype=float)
+        return solver.solve(U, np.ascontiguousarray(b)).reshape(b.shape)
+
+    return solve
+
+
+def splu_factor(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
+    """SuperLU with the options of a symmetric positive definite matrix."""
+    return splu(
+        sp.csc_matrix(A),
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    ).solve
+
+
+def factorize(
+    A: sp.spmatrix, prefer_cholmod: bool = True, solver: str = "auto"
+) -> Callable[[np.ndarray], np.ndarray]:
+    """A solver x = solve(b) for the symmetric positive definite A (b may be (n,) or (n, k)).
+    solver: auto (the fastest available; prefer_cholmod=False skips CHOLMOD), or one of
+    SOLVERS."""
+    if solver == "auto":
+        have = [s for s in available() if prefer_cholmod or s != "cholmod"]
+        solver = have[0]
+        if solver not in _LOGGED:
+            _LOGGED.add(solver)
+            log.info(
+                "sparse Cholesky: %s%s",
+                solver,
+                ""
+                if solver != "splu"
+                else " (pip install 'stbphd[fem]' for PARDISO: 5-20x faster at 21^3-31^3)",
+            )
+    if solver == "cholmod":
+        return cholmod_cholesky()(sp.csc_matrix(A))
+    if solver == "pardiso":
+        return pardiso_factor(A)
+    if solver == "splu":
+        return splu_factor(A)
+    raise ValueError(f"solver={solver!r}: must be auto or one of {', '.join(SOLVERS)}")

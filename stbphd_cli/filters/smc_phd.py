@@ -41,8 +41,8 @@ from stbphd_cli.registry import FILTERS
 class SmcPhdParams(RfsParams):
     name: str = "smc_phd"
     family: str = "Particle (SMC) PHD filter (Vo, Singh & Doucet 2005), DOA-AVS family"
-    particles: int = param(2000, ge=10, doc="rho, per expected target")
-    birth_particles: int = param(200, ge=1)
+    particles: int = param(2000, ge=10, le=10**7, doc="rho, per expected target")
+    birth_particles: int = param(200, ge=1, le=10**7)
     reseed_ess: float = param(
         0.05,
         ge=0,

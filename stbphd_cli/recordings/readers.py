@@ -75,6 +75,9 @@ class RecordingParams:
         0.0, ge=0, unit="s", doc="> 0: the first tare_s seconds are the unloaded gripper"
     )
     resample: bool = False  # interpolate irregular samples onto the tau grid instead of refusing
+    max_gap_s: float = param(
+        10.0, gt=0, unit="s", doc="a longer gap between two samples is refused (not allocated)"
+    )
     # Initial state [x, y, z, vx, vy, vz] (m, m/s) at prior_t (s), if the file has no prior_*
     # columns (e.g. a bag); null = start from the first row's CoG and the lift speed.
     prior_state: Optional[List[float]] = param(
@@ -213,8 +216,12 @@ def check_columns(path: Path, df: pd.DataFrame) -> None:
             raise RecordingError(f"{path}: column {c!r} is not numeric")
 
 
+OVERFLOW = 1e9  # |value| in SI units beyond which a number is a corrupt or unit-less one
+
+
 def check_values(path: Path, df: pd.DataFrame) -> None:
-    """Required columns finite; optional ones finite or empty; no inf anywhere."""
+    """Required columns finite; optional ones finite or empty; no inf anywhere; no value
+    beyond OVERFLOW (e.g. 1e300, which overflows the wrench's products); a CoG source."""
     for c in ["time", *FORCE, *TORQUE, *(GRIP if GRIP[0] in df else [])]:
         bad = ~np.isfinite(df[c].to_numpy(dtype=float))
         if bad.any():
@@ -226,9 +233,29 @@ def check_values(path: Path, df: pd.DataFrame) -> None:
         if c in df and np.isinf(df[c].to_numpy(dtype=float)).any():
             i = int(np.flatnonzero(np.isinf(df[c].to_numpy(dtype=float)))[0])
             raise RecordingError(f"{path}: infinite value in column {c!r} at row {i + 1}")
+    for c in [*FORCE, *TORQUE, *GRIP, *COG, *TRUE, *PRIOR]:
+        if c in df and c != "prior_t":
+            v = np.abs(df[c].to_numpy(dtype=float))
+            big = v > OVERFLOW
+            if big.any():
+                i = int(np.flatnonzero(big)[0])
+                raise RecordingError(
+                    f"{path}: value {df[c].iloc[i]:.6g} in column {c!r} at row {i + 1} is beyond "
+                    f"{OVERFLOW:g} (SI units): a corrupt number"
+                )
+    if set(COG) <= set(df.columns) and not set(GRIP) <= set(df.columns):
+        if not np.isfinite(df[COG].to_numpy(dtype=float)).all(axis=1).any():
+            raise RecordingError(
+                f"{path}: cog_x/y/z are empty on every row and there is no grip_x/y/z for the "
+                "CoG from the wrench: no CoG observation at all"
+            )
 
 
-def check_time(path: Path, t: np.ndarray, tau: float, resample: bool) -> None:
+def check_time(
+    path: Path, t: np.ndarray, tau: float, resample: bool, max_gap_s: float = 10.0
+) -> None:
+    """Increasing, in seconds, without gaps longer than max_gap_s, on the tau grid (unless
+    resampled); checked before any grid is allocated."""
     dt = np.diff(t)
     if (dt < 0).any():
         i = int(np.flatnonzero(dt < 0)[0])
@@ -239,6 +266,18 @@ def check_time(path: Path, t: np.ndarray, tau: float, resample: bool) -> None:
         i = int(np.flatnonzero(dt == 0)[0])
         raise RecordingError(
             f"{path}: duplicate timestamp {t[i]:.6g} s at rows {i + 1} and {i + 2}"
+        )
+    med = float(np.median(dt)) if dt.size else tau
+    if med > 100 * tau:
+        raise RecordingError(
+            f"{path}: time looks like milliseconds (median step {med:.6g} for tau = {tau} s): "
+            "give the time column in seconds"
+        )
+    if dt.size and dt.max() > max_gap_s:
+        i = int(np.argmax(dt))
+        raise RecordingError(
+            f"{path}: gap of {dt[i]:.6g} s at row {i + 2} (after {t[i]:.6g} s); at most "
+            f"recording.max_gap_s={max_gap_s:g} s: split the file, or raise max_gap_s"
         )
     steps = dt / tau
     off = np.abs(steps - np.round(steps)) > 0.1
@@ -265,6 +304,26 @@ def check_static_force(path: Path, F: np.ndarray, mass: float) -> None:
         f"{path}: static force check failed: median |F| of the first samples is "
         f"{ratio * mg:.4g} N but M g = {mg:.4g} N for mass {mass} kg{hint}"
     )
+
+
+def check_force_units(path: Path, F: np.ndarray) -> None:
+    """Every row's |F| within a factor 50 of the median of the first 10 rows (those the
+    static check reads; a held cut's force varies by its acceleration, not by 50x):
+    catches a unit change mid-file, with its row."""
+    norm = np.linalg.norm(F, axis=1)
+    med = float(np.median(norm[:10]))
+    if not med > 0:
+        return
+    ratio = norm / med
+    bad = (ratio > 50) | (ratio < 1 / 50)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        hint = " (looks like mN)" if 300 < ratio[i] < 3000 else ""
+        hint = " (looks like kN)" if 3e-4 < ratio[i] < 3e-3 else hint
+        raise RecordingError(
+            f"{path}: |F| = {norm[i]:.4g} N at row {i + 1} is {ratio[i]:.3g} times that of the "
+            f"first rows ({med:.4g} N): a unit change mid-file?{hint}"
+        )
 
 
 def to_grid(
@@ -315,7 +374,7 @@ def load(
     check_columns(path, df)
     check_values(path, df)
     t = df["time"].to_numpy(dtype=float)
-    check_time(path, t, tau, bool(rc.resample))
+    check_time(path, t, tau, bool(rc.resample), float(rc.max_gap_s))
     R = sensor_orientation(path, df, rc)
     F, tq = wrench_in_world(
         df[FORCE].to_numpy(dtype=float), df[TORQUE].to_numpy(dtype=float), R, rc
@@ -335,6 +394,7 @@ def load(
         )
     if mass is not None:  # mass=auto: nothing to check against
         check_static_force(path, F, mass)
+    check_force_units(path, F)
     offset = from_cm(rc.sensor_offset_cm)
     if set(COG) <= set(df.columns):
         obs = df[COG].to_numpy(dtype=float)

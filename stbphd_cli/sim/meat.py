@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import List, Optional
 
 import numpy as np
@@ -23,11 +23,17 @@ class MeatParams:
     """
 
     name: str = "sim_cut"
-    mass: Optional[float] = param(None, gt=0, nullable=True, unit="kg")
-    volume: Optional[float] = param(None, gt=0, nullable=True, unit="m^3")
-    rho0: float = param(975.0, gt=0, unit="kg/m^3", doc="mean density")
+    # Plausibility ranges (a cut a robot gripper lifts), beyond which a value is a typo.
+    mass: Optional[float] = param(None, ge=0.01, le=1000, nullable=True, unit="kg")
+    volume: Optional[float] = param(None, ge=1e-6, le=1.0, nullable=True, unit="m^3")
+    rho0: float = param(975.0, ge=100, le=3000, unit="kg/m^3", doc="mean density")
     aspect: List[float] = param(
-        [1.0, 1.0, 1.0], gt=0, length=3, allowed="3 positive ratios", doc="box side ratios x:y:z"
+        [1.0, 1.0, 1.0],
+        ge=0.01,
+        le=100,
+        length=3,
+        allowed="3 ratios in [0.01, 100]",
+        doc="box side ratios x:y:z",
     )
     shape: str = param(
         "box",
@@ -35,12 +41,12 @@ class MeatParams:
         doc="box, or blob: a seeded smooth irregular cut of the same volume",
     )
     blob_roughness: float = param(0.15, ge=0, lt=0.5, doc="relative radius modulation of the blob")
-    blob_modes: int = param(4, ge=1)
+    blob_modes: int = param(4, ge=1, le=64)
     density_amplitude: float = param(0.04, ge=0, lt=1, doc="std of delta_rho / rho0 (zero-sum)")
-    density_modes: int = param(6, ge=1, doc="smooth random Fourier modes in delta_rho")
-    E: float = param(3.0e6, gt=0, unit="Pa", doc="Young's modulus")
+    density_modes: int = param(6, ge=1, le=256, doc="smooth random Fourier modes in delta_rho")
+    E: float = param(3.0e6, ge=1e2, le=1e10, unit="Pa", doc="Young's modulus (soft tissue)")
     nu: float = param(0.45, gt=0, lt=0.5, doc="Poisson's ratio")
-    claws: int = param(6, ge=1)
+    claws: int = param(6, ge=1, le=64)
     claw_angles_deg: Optional[List[float]] = param(
         None, nullable=True, unit="deg", doc="around the vertical axis; null = even"
     )
@@ -49,7 +55,7 @@ class MeatParams:
     initial_cog_cm: List[float] = param(
         [24.97, 20.01, 7.49], length=3, allowed="3 coordinates", unit="cm"
     )
-    initial_speed_cm_s: float = param(2.0, ge=0, unit="cm/s", doc="initial lift speed")
+    initial_speed_cm_s: float = param(2.0, ge=0, le=1000, unit="cm/s", doc="initial lift speed")
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,7 @@ class MeatCut:
     E: float
     nu: float
     shape: Shape
+    nominal_claws: np.ndarray | None = None  # (n, 3) at the nominal angles (no jitter)
 
     @property
     def centre0(self) -> np.ndarray:
@@ -341,4 +348,6 @@ def build_meat(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> Me
     geo = cut_geometry(spec, rng, grid)
     field, offset, angles = draw_cut(spec, geo, rng)
     claws = claw_points(geo.shape, angles, float(spec.claw_height_frac))
-    return assemble_cut(spec, geo, field, offset, claws)
+    cut = assemble_cut(spec, geo, field, offset, claws)
+    nominal = claw_points(geo.shape, claw_angles(spec), float(spec.claw_height_frac))
+    return replace(cut, nominal_claws=nominal + cut.centre0)

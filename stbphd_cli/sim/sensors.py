@@ -36,7 +36,7 @@ class SensorParams:
     outlier_std_cm: float = param(5.0, ge=0, unit="cm", doc="std of that gross error per axis")
     p_detect: float = param(0.98, gt=0, le=1, doc="probability a CoG observation is produced")
     clutter_rate: float = param(
-        0.0, ge=0, doc="mean Poisson number of false CoG observations per step"
+        0.0, ge=0, le=1000, doc="mean Poisson number of false CoG observations per step"
     )
     workspace_cm: List[float] = param(
         [0.0, 50.0, 0.0, 50.0, 0.0, 50.0],
