@@ -22,6 +22,7 @@ from stbphd_cli.recordings.readers import (
     TORQUE,
     RecordingError,
     RecordingParams,
+    check_values,
     read_table,
 )
 
@@ -70,11 +71,7 @@ def identify_recording(
     missing = [c for c in ["time", *FORCE, *TORQUE] if c not in df.columns]
     if missing:
         raise RecordingError(f"{path}: missing column(s) {', '.join(missing)}")
-    for c in ["time", *FORCE, *TORQUE]:
-        v = df[c].to_numpy(dtype=float)
-        if not np.isfinite(v).all():
-            i = int(np.flatnonzero(~np.isfinite(v))[0])
-            raise RecordingError(f"{path}: non-finite value in column {c!r} at row {i + 1}")
+    check_values(path, df)  # finite, no corrupt magnitudes: as a run's reader checks
     t = df["time"].to_numpy(dtype=float)
     if (np.diff(t) <= 0).any():
         i = int(np.flatnonzero(np.diff(t) <= 0)[0])

@@ -191,8 +191,8 @@ def trial_arrays(
             else worlds.draw_world(world, n_steps, tau, rngs["world"])
         )
         fmass = mass if draws is None else worlds.filter_mass(world, draws, mass)
-        filt, model = build_filter(spec, fmass, x0_known=known_start(spec))
         if spec.controller.name != "none":
+            filt, model = build_filter(spec, fmass, x0_known=known_start(spec))
             ctrl = CONTROLLERS.get(spec.controller.name).build(spec.controller, tau)
             priors: list = []
 
@@ -215,6 +215,7 @@ def trial_arrays(
                 x0 = known_start(spec)
                 trace, model = run_online_mass(spec, meas, g_app, m0, P0, x0, rngs["particles"])
             else:
+                filt, model = build_filter(spec, fmass, x0_known=known_start(spec))
                 trace = run_filter(filt, model, meas, m0, P0, rngs["particles"])
     graded = spec.source.name == "simulator"
     arrays = results.from_trial(

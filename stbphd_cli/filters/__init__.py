@@ -26,7 +26,7 @@ from typing import Any, Callable, ClassVar, NamedTuple, Protocol
 import numpy as np
 
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.streams import Measurements, control_input
+from stbphd_cli.streams import MeasurementBatch, Measurements, control_input
 
 NAN3 = np.full(3, np.nan)
 NAN33 = np.full((3, 3), np.nan)
@@ -141,6 +141,22 @@ class FilterBase:
             state, out = self.step(state, uk, meas.observations(k))  # type: ignore[attr-defined]
             outs.append(out)
         return collect(outs)
+
+
+class BatchedFilter(FilterBase):
+    """A filter with a compiled run_batch(u, batch, m0, P0, Q, Q_lost, slots) over B
+    trials (filters/kernels.py): its `run` is run_batch of one trial (the numbers `step`
+    gives; tested)."""
+
+    def run(
+        self,
+        u: np.ndarray,
+        meas: Measurements,
+        m0: np.ndarray,
+        P0: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> StreamOutput:
+        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)  # type: ignore[attr-defined]
 
 
 def check_stream(meas: Measurements) -> None:

@@ -31,7 +31,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from numba import njit
 
-from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters import NAN3, NAN33, BatchedFilter, StepOutput, StreamOutput
 from stbphd_cli.filters.common import RfsParams, birth_cov, clutter_intensity, missing_cov
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
@@ -41,10 +41,10 @@ from stbphd_cli.filters.gaussian import (
     prune_merge_cap,
     reduce_mixture,
 )
-from stbphd_cli.filters.kernels import PhdBatchKernel, phd_run, structured
+from stbphd_cli.filters.kernels import PhdBatchKernel, phd_run, stream_args, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import MeasurementBatch, Measurements
+from stbphd_cli.streams import MeasurementBatch
 
 
 @dataclass
@@ -122,7 +122,7 @@ def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R):
 
 @FILTERS.register("gm_phd")
 @dataclass(frozen=True)
-class GmPhd(FilterBase):
+class GmPhd(BatchedFilter):
     Params: ClassVar[type] = GmPhdParams
 
     model: LinearModel
@@ -158,13 +158,13 @@ class GmPhd(FilterBase):
     @cached_property
     def kernel(self) -> PhdKernel:
         mdl = self.model
-        return PhdKernel(
-            mdl.F,
-            mdl.B,
-            mdl.Q,
-            self.Q_lost,
-            mdl.H,
-            mdl.R,
+        return PhdKernel(mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, *self.mixture_constants())
+
+    def mixture_constants(self) -> tuple:
+        """What both kernel structs (PhdKernel, kernels.PhdBatchKernel) take after the
+        model, in their field order: birth_cov, p_survival, p_detect, kappa, birth_weight,
+        prune, merge, extract, cap."""
+        return (
             self.birth_cov,
             self.p_survival,
             self.p_detect,
@@ -268,20 +268,7 @@ class GmPhd(FilterBase):
             reweight=False,
         )
         extra.update(stb)
-        return PhdBatchKernel(
-            *sm,
-            mdl.R,
-            self.birth_cov,
-            self.p_survival,
-            self.p_detect,
-            self.kappa,
-            self.birth_weight,
-            self.prune_threshold,
-            self.merge_threshold,
-            self.extract_threshold,
-            self.max_components,
-            **extra,
-        )
+        return PhdBatchKernel(*sm, mdl.R, *self.mixture_constants(), **extra)
 
     def reference_start(self, m0: np.ndarray) -> np.ndarray:
         """Where a physics reference would start: the prior mean (B, 6) (GM-PHD has none)."""
@@ -302,59 +289,21 @@ class GmPhd(FilterBase):
         Q_lost (B, 6, 6) if the trials' filter masses differ (default: this filter's);
         `slots` estimates kept per step (default max_components; a trial needing more is
         re-run with all). Returns a StreamOutput with a leading trial axis."""
-        return run_phd_batch(
-            self,
-            self.batch_kernel(),
-            u,
-            batch,
-            m0,
-            P0,
-            Q,
-            Q_lost,
-            self.reference_start(m0),
-            slots,
-        )
-
-    def run(
-        self,
-        u: np.ndarray,
-        meas: Measurements,
-        m0: np.ndarray,
-        P0: np.ndarray,
-        rng: np.random.Generator | None = None,
-    ) -> StreamOutput:
-        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
-        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)
+        return run_phd_batch(self, self, u, batch, m0, P0, Q, Q_lost, slots)
 
 
 def run_phd_batch(
-    phd: GmPhd,
-    k: PhdBatchKernel,
-    u: np.ndarray,
-    batch: MeasurementBatch,
-    m0: np.ndarray,
-    P0: np.ndarray,
-    Q: np.ndarray | None,
-    Q_lost: np.ndarray | None,
-    ref0: np.ndarray,
-    slots: int | None,
+    filt, phd: GmPhd, u, batch: MeasurementBatch, m0, P0, Q, Q_lost, slots: int | None
 ) -> StreamOutput:
-    """kernels.phd_run on B trials of `phd`'s model with the stream constants k."""
-    B = u.shape[0]
-    Q = np.broadcast_to(phd.model.Q, (B, 6, 6)) if Q is None else Q
-    Q_lost = np.broadcast_to(phd.Q_lost, (B, 6, 6)) if Q_lost is None else Q_lost
-    c = np.ascontiguousarray
+    """kernels.phd_run of GM-PHD `phd`'s model with the stream constants and reference
+    start of `filt` (the GmPhd itself, or the StbPhd around it)."""
+    k = filt.batch_kernel()
+    Q = phd.model.Q if Q is None else Q
+    Q_lost = phd.Q_lost if Q_lost is None else Q_lost
     out = phd_run(
         k,
-        c(u),
-        c(batch.available),
-        batch.obs,
-        batch.off,
-        c(m0),
-        c(P0),
-        c(Q),
-        c(Q_lost),
-        c(ref0),
+        *stream_args(u, batch, m0, P0, Q, Q_lost),
+        np.ascontiguousarray(filt.reference_start(m0)),
         k.cap if slots is None else min(int(slots), k.cap),
     )
     return StreamOutput(

@@ -21,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import NAN3, FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters import NAN3, BatchedFilter, FilterBase, StepOutput, StreamOutput
 from stbphd_cli.filters.common import (
     SingleParams,
     gate_field,
@@ -30,7 +30,7 @@ from stbphd_cli.filters.common import (
     nearest_in_gate,
 )
 from stbphd_cli.filters.gaussian import kf_predict
-from stbphd_cli.filters.kernels import KfBatchKernel, kf_run, structured
+from stbphd_cli.filters.kernels import KfBatchKernel, kf_run, stream_args, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
 from stbphd_cli.streams import MeasurementBatch
@@ -106,7 +106,7 @@ class SingleGaussian(FilterBase):
 
 
 @dataclass(frozen=True)
-class CompiledGaussian(SingleGaussian):
+class CompiledGaussian(BatchedFilter, SingleGaussian):
     """A single Gaussian whose step, run and run_batch are the compiled kernel
     (kernels.kf_streams): predict with F, B and Q of the shared model, then, if UPDATES, the
     Kalman update with the gated nearest observation."""
@@ -118,23 +118,12 @@ class CompiledGaussian(SingleGaussian):
         return KfBatchKernel(sm.tau, sm.b_pos, sm.b_vel, self.model.R, self.gate, self.UPDATES)
 
     def _kernel_run(self, u, batch, m0, P0, Q, Q_lost, u_prev):
-        B = u.shape[0]
-        Q = np.broadcast_to(self.model.Q, (B, 6, 6)) if Q is None else Q
-        Q_lost = (
-            np.broadcast_to(self.model.Q + self.Q_missing, (B, 6, 6)) if Q_lost is None else Q_lost
-        )
-        c = np.ascontiguousarray
+        Q = self.model.Q if Q is None else Q
+        Q_lost = self.model.Q + self.Q_missing if Q_lost is None else Q_lost
         return kf_run(
             self.batch_kernel(),
-            c(u),
-            c(batch.available),
-            batch.obs,
-            batch.off,
-            c(m0),
-            c(P0),
-            c(Q),
-            c(Q_lost),
-            np.zeros((B, 3)) if u_prev is None else c(u_prev),
+            *stream_args(u, batch, m0, P0, Q, Q_lost),
+            np.zeros((u.shape[0], 3)) if u_prev is None else np.ascontiguousarray(u_prev),
         )
 
     def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
@@ -149,10 +138,6 @@ class CompiledGaussian(SingleGaussian):
             np.zeros((B, N), dtype=bool),
             np.full((B, N, 3), np.nan),
         )
-
-    def run(self, u, meas, m0, P0, rng=None) -> StreamOutput:
-        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
-        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)
 
     def step(self, s: GaussState, u: np.ndarray | None, Z: np.ndarray):
         """One step: the kernel on a one-step stream from the state."""

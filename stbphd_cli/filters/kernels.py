@@ -773,6 +773,16 @@ def kf_streams(
 # --- drivers: allocate the outputs, run, refuse a lost positive definiteness -----------------
 
 
+def stream_args(u, batch, m0, P0, Q, Q_lost) -> tuple:
+    """The per-trial inputs every driver takes, contiguous as the kernels' signatures ask:
+    u (B, N, 3), available (B, N), the flat observations and offsets, m0 (B, 6), P0, Q and
+    Q_lost (B, 6, 6)."""
+    c = np.ascontiguousarray
+    B = u.shape[0]
+    Q, Q_lost = (np.broadcast_to(x, (B, 6, 6)) for x in (Q, Q_lost))
+    return c(u), c(batch.available), batch.obs, batch.off, c(m0), c(P0), c(Q), c(Q_lost)
+
+
 def _outputs(B: int, N: int, slots: int) -> dict:
     return {
         "est": np.full((B, N, slots, 3), np.nan),

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters import BatchedFilter, StepOutput, StreamOutput
 from stbphd_cli.filters.common import RfsParams
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
@@ -60,7 +60,6 @@ from stbphd_cli.filters.gm_phd import NO_U, GmPhd, PhdState, phd_step, run_phd_b
 from stbphd_cli.filters.kernels import PhdBatchKernel
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import MeasurementBatch, Measurements
 from stbphd_cli.units import from_cm2
 
 REFERENCES = ("dead_reckoning", "one_step")
@@ -189,7 +188,7 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
 
 @FILTERS.register("stb_phd")
 @dataclass(frozen=True)
-class StbPhd(FilterBase):
+class StbPhd(BatchedFilter):
     Params: ClassVar[type] = StbPhdParams
 
     phd: GmPhd
@@ -290,27 +289,5 @@ class StbPhd(FilterBase):
 
     def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
         """B whole streams in one compiled, parallel call (GmPhd.run_batch with STB-PHD's
-        constants: the arithmetic of `step`)."""
-        return run_phd_batch(
-            self.phd,
-            self.batch_kernel(),
-            u,
-            batch,
-            m0,
-            P0,
-            Q,
-            Q_lost,
-            self.reference_start(m0),
-            slots,
-        )
-
-    def run(
-        self,
-        u: np.ndarray,
-        meas: Measurements,
-        m0: np.ndarray,
-        P0: np.ndarray,
-        rng: np.random.Generator | None = None,
-    ) -> StreamOutput:
-        """The whole stream: run_batch with one trial (the numbers `step` gives; tested)."""
-        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)
+        constants and reference start: the arithmetic of `step`)."""
+        return run_phd_batch(self, self.phd, u, batch, m0, P0, Q, Q_lost, slots)
