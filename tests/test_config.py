@@ -44,7 +44,7 @@ def test_every_job_of_every_experiment_is_valid(name):
     launcher would) composes and passes the range checks."""
     from hydra import compose, initialize_config_dir
 
-    from stbphd_cli.cli import job_overrides
+    from stbphd_cli.commands.run import job_overrides
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         jobs = job_overrides([f"experiment={name}"], multirun=True)

@@ -92,6 +92,8 @@ def allowed(name: str) -> set[str] | None:
             return BASE | sub(f"stbphd_cli.{layer}")
     if name.startswith("stbphd_cli.report"):
         return {"stbphd_cli.io", "stbphd_cli.units", "stbphd_cli"} | sub("stbphd_cli.report")
+    if name.startswith("stbphd_cli.commands"):  # the CLI's commands sit on top
+        return None
     assert name in TOP, f"{name}: a module outside the documented layers (add it to this test)"
     return None
 

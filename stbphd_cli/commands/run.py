@@ -1,0 +1,213 @@
+"""`stbphd run`: trials of a filter on simulated grasps or a recording (a Hydra app: -m,
+--cfg job, --help, --info, -sc).
+
+Before Hydra creates any run directory, `run` composes the config of every job of the
+sweep and checks its ranges (config.validate); any problem is one line on stderr and exit
+code 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from stbphd_cli.commands import config_dir, fail
+from stbphd_cli.commands import one_line as _one_line
+from stbphd_cli.sweep import FAILED, TOTAL_ENV
+
+
+def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
+    """The override lists of every job Hydra would launch (the basic sweeper's expansion of
+    hydra.sweeper.params and the command-line sweeps, in the same order)."""
+    from hydra import compose
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    parsed = parser.parse_overrides(overrides)
+    if not multirun:
+        return [overrides]
+    fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
+    base = compose("config", overrides=fixed, return_hydra_config=True)
+    params = base.hydra.sweeper.get("params") or {}
+    lines = [f"{k}={v}" for k, v in params.items()] + list(overrides)
+    return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
+
+
+def added_keys(overrides: list[str]) -> str | None:
+    """`+key=value` / `++key=value` add keys the schema does not have (a typo the run
+    would ignore, and a changed config hash): refused unless they are Hydra's own."""
+    for o in overrides:
+        key = o.lstrip("+").split("=", 1)[0]
+        if o.startswith("+") and not key.startswith("hydra"):
+            return (
+                f"{o}: adds a key the config does not have; set an existing one without the "
+                "+ (stbphd run --cfg job lists them)"
+            )
+    return None
+
+
+def _missing(e) -> str:
+    """A MissingConfigException as one line: the unknown option and the available ones."""
+    group = os.path.dirname(e.missing_cfg_file or "")
+    name = os.path.basename(e.missing_cfg_file or "")
+    if group and e.options:
+        return f"{group}={name}: unknown option; available: {', '.join(sorted(e.options))}"
+    return _one_line(e)
+
+
+def check_job(cfg) -> str | None:
+    """What config.validate cannot see without the code: engine=batched on a job the
+    engine cannot batch (the one line, or None). Then the run's recording, if it has one:
+    a bad file raises RecordingError (a ValueError) naming its problem before any output
+    is written."""
+    if cfg.get("load"):
+        from stbphd_cli.identify import apply_load
+
+        cfg = apply_load(cfg.copy())  # a bad load file raises ValueError, one line
+    if cfg.engine == "batched":
+        from stbphd_cli.engine import supports
+        from stbphd_cli.trial import resolve
+
+        why = supports(resolve(cfg))
+        if why:
+            return f"engine=batched: cannot run this job ({why}); use engine=auto"
+    if cfg.source.name == "recording":
+        from stbphd_cli.recordings.readers import load
+        from stbphd_cli.sim.meat import mass_and_volume
+
+        load(
+            cfg.recording,
+            float(cfg.tau),
+            None if cfg.mass == "auto" else mass_and_volume(cfg.meat)[0],
+            float(cfg.meat.initial_speed_cm_s),
+        )
+    return None
+
+
+def preflight(overrides: list[str], multirun: bool) -> str | None:
+    """Compose and validate every job; the first problem as one line, or None. Sets
+    STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException, MissingConfigException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.config import validate
+
+    problem = added_keys(overrides)
+    if problem:
+        return problem
+    try:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            jobs = job_overrides(overrides, multirun)
+            os.environ[TOTAL_ENV] = str(len(jobs))
+            for job in jobs:
+                try:
+                    cfg = compose("config", overrides=job)
+                    errors = validate(cfg)
+                except MissingConfigException as e:
+                    return _missing(e)
+                where = f" (job {' '.join(job)})" if multirun else ""
+                if errors:
+                    return "; ".join(errors) + where
+                problem = check_job(cfg)
+                if problem:
+                    return problem + where
+    except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
+        return _one_line(e)
+    return None
+
+
+def run_once(overrides: list[str]) -> int:
+    """A single run (no -m) as Hydra.run does it -- compose (with the hydra node), the
+    callbacks, hydra.core.utils.run_job -- but composed once: the check (config.validate)
+    reads the very config the job runs, where hydra.main would compose twice more (to find
+    the mode, then to run)."""
+    from hydra import initialize_config_dir
+    from hydra._internal.callbacks import Callbacks
+    from hydra._internal.utils import run_and_report
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.utils import run_job
+    from hydra.errors import HydraException, MissingConfigException
+    from hydra.types import HydraContext, RunMode
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.config import validate
+    from stbphd_cli.lock import Busy, DirLock, Unusable
+    from stbphd_cli.run import task
+
+    problem = added_keys(overrides)
+    if problem:
+        return fail(problem)
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
+        hydra = GlobalHydra.instance().hydra
+        try:
+            cfg = hydra.compose_config(
+                "config",
+                [*overrides, "hydra.mode=RUN"],  # as hydra.main adds it
+                run_mode=RunMode.RUN,
+                with_log_configuration=True,
+            )
+            problem = "; ".join(validate(cfg)) or check_job(cfg)
+        except MissingConfigException as e:
+            problem = _missing(e)
+        except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
+            problem = _one_line(e)
+        if problem:
+            return fail(problem)
+        os.environ[TOTAL_ENV] = "1"
+        callbacks = Callbacks(cfg)
+        FAILED.clear()
+        lock = DirLock(cfg.hydra.run.dir)
+        try:  # before Hydra writes .hydra/ into it
+            lock.acquire()
+        except (Busy, Unusable) as e:
+            return fail(str(e))
+
+        def go() -> None:
+            callbacks.on_run_start(config=cfg, config_name="config")
+            ret = run_job(
+                hydra_context=HydraContext(config_loader=hydra.config_loader, callbacks=callbacks),
+                task_function=task,
+                config=cfg,
+                job_dir_key="hydra.run.dir",
+                job_subdir_key=None,
+            )
+            callbacks.on_run_end(config=cfg, config_name="config", job_return=ret)
+            _ = ret.return_value  # re-raises the job's exception
+
+        try:
+            run_and_report(go)
+        finally:
+            lock.release()
+    return 0
+
+
+def main(argv: list[str]) -> int:
+    import hydra
+    from hydra._internal.utils import get_args_parser
+
+    from stbphd_cli.config import register_configs
+    from stbphd_cli.run import task
+
+    register_configs()
+    try:
+        args = get_args_parser().parse_args(argv)
+    except SystemExit as e:  # argparse already printed its one-line usage error
+        return int(e.code or 0)
+    launches = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion)
+    plain = not (args.config_path or args.config_name or args.config_dir)
+    if launches and plain and not args.multirun and not args.experimental_rerun:
+        return run_once(args.overrides)
+    if launches:
+        problem = preflight(args.overrides, args.multirun)
+        if problem:
+            return fail(problem)
+    sys.argv = [sys.argv[0], *argv]
+    app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
+    FAILED.clear()
+    app()
+    if FAILED:
+        print(f"stbphd: {len(FAILED)} job(s) failed: " + "; ".join(FAILED), file=sys.stderr)
+        return 1
+    return 0
