@@ -234,6 +234,11 @@ def step_columns(a: TrialArrays, per_step: dict[str, np.ndarray]) -> dict[str, n
             "kl": a.kl.ravel(),
             "compensated": a.compensated.ravel(),
             "cov_trace_m2": np.trace(a.est_cov, axis1=2, axis2=3).ravel(),
+            # the heaviest estimate's position covariance, its six distinct entries
+            **{
+                f"est_cov_{'xyz'[i]}{'xyz'[j]}_m2": a.est_cov[:, :, i, j].ravel()
+                for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+            },
             **{k: v.ravel() for k, v in per_step.items()},
         }
     )
