@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench reproduce docs-tables cholmod clean
+.PHONY: run test test-arith lint bench reproduce docs-tables cholmod clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,6 +17,15 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# The numerical tests once more as another CPU computes (issue 23): numba's generic target,
+# OpenBLAS's Sandybridge kernels and a fresh numba cache, so that a result which depends on
+# this machine's last bits fails here, not on a user's machine (tests/test_golden.py: exact
+# where the arithmetic identity matches, within a derived rounding bound elsewhere).
+NUMERICAL := tests/test_golden.py tests/test_controller.py tests/test_engine.py $(wildcard tests/test_pipeline.py)
+test-arith: $(STAMP)
+	tmp=$$(mktemp -d) && XDG_CACHE_HOME=$$tmp NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Sandybridge \
+	  $(BIN)/python -m pytest -q -p no:cacheprovider $(NUMERICAL); rc=$$?; rm -rf $$tmp; exit $$rc
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -4,6 +4,11 @@ cost with element count. Each size runs in its own process (clean peak-memory fi
 
     .venv/bin/python scripts/bench_fem.py [--nodes 7 9 11 16] [--backend fem lattice]
         [--mode full reduced] [--threads 1 2] [--repeats 3]
+    .venv/bin/python scripts/bench_fem.py --busy [--nodes 21] [--trials 20] [--repeats 3]
+
+--busy: `stbphd run dynamics=fem dynamics.mode=reduced trials=20` end to end (warm caches), on
+an idle machine and while another process holds one core (a busy loop), medians of the
+repeats side by side with their ratio (issue 23: at most 1.5).
 
 Targets at 31^3 with CHOLMOD (issue 3): set-up <= 30 s, reduced-mode trial <= 50 ms, peak
 memory <= 4 GiB. "cached set-up" is a second build in the same process: the stiffness and
@@ -57,8 +62,40 @@ print(json.dumps({"nodes": nodes, "elements": (nodes - 1) ** 3, "dof": 3 * nodes
 """
 
 
+def busy(nodes: int, trials: int, repeats: int) -> None:
+    """End-to-end reduced FEM runs, idle and with one core held by a busy loop."""
+    import os
+    import time
+
+    stbphd = os.path.join(os.path.dirname(sys.executable), "stbphd")
+
+    def run(n: int, where: str) -> float:
+        args = [stbphd, "run", "dynamics=fem", "dynamics.mode=reduced", f"dynamics.nodes={nodes}",
+                f"trials={n}", "progress=false", f"hydra.run.dir={where}"]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(args, check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run(1, f"{tmp}/warm")  # caches: numba's kernels, the stiffness and the modes
+        idle, loaded = [], []
+        for i in range(repeats):
+            idle.append(run(trials, f"{tmp}/idle{i}"))
+            hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            try:
+                loaded.append(run(trials, f"{tmp}/busy{i}"))
+            finally:
+                hog.kill()
+    a, b = float(np.median(idle)), float(np.median(loaded))
+    print(f"| reduced FEM {nodes}^3, {trials} trials | idle s | one core busy s | ratio |")
+    print("|---|---|---|---|")
+    print(f"| median of {repeats} | {a:.1f} | {b:.1f} | x{b / a:.2f} (target <= 1.5) |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--busy", action="store_true", help="idle vs one core busy, end to end")
+    ap.add_argument("--trials", type=int, default=20, help="trials of a --busy run")
     ap.add_argument("--nodes", type=int, nargs="+", default=[7, 9, 11, 16])
     ap.add_argument("--backend", nargs="+", default=["fem", "lattice"])
     ap.add_argument("--mode", nargs="+", default=["full", "reduced"])
@@ -76,6 +113,9 @@ def main() -> None:
         help="fresh processes (and caches) per row; the table shows medians",
     )
     args = ap.parse_args()
+    if args.busy:
+        busy(args.nodes[0] if args.nodes != [7, 9, 11, 16] else 21, args.trials, args.repeats)
+        return
     from stbphd_cli.dynamics.sparse import available
 
     print(f"sparse Cholesky: {available()[0]} (this install has: {', '.join(available())})\n")

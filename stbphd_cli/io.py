@@ -4,12 +4,14 @@ key-value metadata."""
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 from stbphd_cli import __version__
+from stbphd_cli.machine import arithmetic_identity
 
 UMASK = os.umask(0o022)
 os.umask(UMASK)  # read once: the process's file-creation mask
@@ -46,6 +48,8 @@ def _with_config(table, config_yaml: str, config_hash: str):
             b"stbphd.config": config_yaml.encode(),
             b"stbphd.config_hash": config_hash.encode(),
             b"stbphd.version": __version__.encode(),
+            # what decides the last bits (machine.py): equal identities, equal numbers
+            b"stbphd.arithmetic": json.dumps(arithmetic_identity()).encode(),
         }
     )
     return table.replace_schema_metadata(meta)

@@ -14,6 +14,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from numba import config, njit
 
+from stbphd_cli.threads import job_threads
+
 # Helpers are called from compiled code only: no CPython or C entry points to build (each
 # costs ~40 ms of compilation).
 inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -65,19 +67,26 @@ def numpy_sum(a):
 
 
 def threads() -> int:
-    """Threads a batch runs on: NUMBA_NUM_THREADS (by default the machine's cores)."""
-    return max(1, int(config.NUMBA_NUM_THREADS))
+    """Threads a batch runs on: the job's share of the cores (threads.job_threads), at most
+    NUMBA_NUM_THREADS."""
+    return max(1, min(int(config.NUMBA_NUM_THREADS), job_threads()))
+
+
+BLOCKS_PER_THREAD = 4
 
 
 def on_threads(kernel, B: int, *args) -> None:
-    """kernel(b0, b1, *args) on contiguous slices of B trials, one per thread (the kernels
-    release the GIL and write only their own trials' rows)."""
+    """kernel(b0, b1, *args) on contiguous blocks of the B trials, BLOCKS_PER_THREAD blocks
+    per thread taken from one queue (the kernels release the GIL and write only their own
+    trials' rows). Small blocks rather than one slice a thread: when another process holds
+    a core, the thread sharing it takes fewer blocks instead of making the others wait."""
     n = min(threads(), B)
     if n <= 1:
         kernel(0, B, *args)
         return
-    edges = np.linspace(0, B, n + 1).astype(np.int64)
-    jobs = [_pool(n).submit(kernel, edges[i], edges[i + 1], *args) for i in range(n)]
+    edges = np.unique(np.linspace(0, B, n * BLOCKS_PER_THREAD + 1).astype(np.int64))
+    blocks = zip(edges[:-1], edges[1:], strict=True)
+    jobs = [_pool(n).submit(kernel, a, b, *args) for a, b in blocks]
     for job in jobs:
         job.result()
 

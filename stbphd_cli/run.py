@@ -25,6 +25,7 @@ from stbphd_cli.lock import Busy, DirLock
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.sim.meat import mass_and_volume
+from stbphd_cli.threads import JOBS_ENV, cores, small_dense
 from stbphd_cli.trial import TrialSpec, resolve, run_trial, trial_arrays
 
 log = logging.getLogger("stbphd")
@@ -156,6 +157,7 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
             transient=True,
         ) as bar,
         ParquetChunks(out_dir / "trials.parquet", config_yaml, digest) as steps,
+        small_dense(),  # a trial's algebra is small: one BLAS thread (threads.py)
     ):
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
         for trials in chunks(int(cfg.trials), int(cfg.chunk), job):
@@ -194,6 +196,9 @@ def task(cfg: DictConfig) -> None:
     out_dir = Path(hc.runtime.output_dir)
     overrides = list(hc.overrides.task)
     multirun = hc.mode == RunMode.MULTIRUN
+    n_jobs = hc.launcher.get("n_jobs") if multirun else None
+    if isinstance(n_jobs, int):  # a parallel launcher's worker: its share of the cores
+        os.environ[JOBS_ENV] = str(n_jobs if n_jobs > 0 else cores())
     lock = DirLock(out_dir)
     try:  # a single run holds it already (cli.run_once: re-entrant)
         lock.acquire()

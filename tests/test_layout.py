@@ -61,6 +61,8 @@ BASE = {
     "stbphd_cli.cache",
     "stbphd_cli.jit",
     "stbphd_cli.lock",
+    "stbphd_cli.threads",
+    "stbphd_cli.machine",
 }
 TOP = {
     "stbphd_cli.engine",
@@ -82,7 +84,13 @@ def allowed(name: str) -> set[str] | None:
     """The modules `name` may import (None: anything, a top-level module)."""
     sub = lambda prefix: {m for m in MODULES if m.startswith(prefix)}  # noqa: E731
     if name in BASE:
-        return {"stbphd_cli", "stbphd_cli.units", "stbphd_cli.io"}
+        return {
+            "stbphd_cli",
+            "stbphd_cli.units",
+            "stbphd_cli.io",
+            "stbphd_cli.threads",
+            "stbphd_cli.machine",
+        }
     if name.startswith("stbphd_cli.filters"):
         return BASE - {"stbphd_cli.io", "stbphd_cli.cache"} | sub("stbphd_cli.filters")
     if name.startswith(("stbphd_cli.sim", "stbphd_cli.dynamics")):

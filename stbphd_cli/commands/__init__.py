@@ -1,6 +1,6 @@
 """What every command shares: the exit code and one-line message of bad input, and the
-Hydra config directory. A command is a module here with main(argv) -> exit code, listed (with its one-line
-summary) in cli.COMMANDS and cli.SUMMARIES."""
+Hydra config directory. A command is a module here with main(argv) -> exit code, listed
+(with its one-line summary) in cli.COMMANDS and cli.SUMMARIES."""
 
 from __future__ import annotations
 

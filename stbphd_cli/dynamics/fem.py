@@ -36,6 +36,7 @@ from stbphd_cli.fields import param
 from stbphd_cli.registry import DYNAMICS
 from stbphd_cli.sim.gripper import GripperPlan
 from stbphd_cli.sim.meat import MeatCut
+from stbphd_cli.threads import big_solves
 from stbphd_cli.units import GRAVITY, from_cm
 
 
@@ -309,6 +310,7 @@ class Fem:
         uniform = np.full(body.X.shape[0], meat.mass / body.X.shape[0])
         m_uniform = np.full_like(body.m_dof, meat.mass / body.X.shape[0])
 
+        @big_solves()  # dozens of solves with the factor: the job's share of the cores
         def build():
             if params.basis == "eigen":
                 return {"Phi": rd.reference_modes(body.KKc, solve, m_uniform, int(params.modes))}

@@ -16,6 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from stbphd_cli.threads import big_solves
+
 log = logging.getLogger("stbphd")
 _LOGGED: set[str] = set()
 SOLVERS = ("cholmod", "pardiso", "splu")
@@ -118,10 +120,11 @@ def factorize(
                 if solver != "splu"
                 else " (pip install 'stbphd[fem]' for PARDISO: 5-20x faster at 21^3-31^3)",
             )
-    if solver == "cholmod":
-        return cholmod_cholesky()(sp.csc_matrix(A))
-    if solver == "pardiso":
-        return pardiso_factor(A)
-    if solver == "splu":
-        return splu_factor(A)
+    with big_solves():  # a factorisation is big work: the job's share of the cores
+        if solver == "cholmod":
+            return cholmod_cholesky()(sp.csc_matrix(A))
+        if solver == "pardiso":
+            return pardiso_factor(A)
+        if solver == "splu":
+            return splu_factor(A)
     raise ValueError(f"solver={solver!r}: must be auto or one of {', '.join(SOLVERS)}")
