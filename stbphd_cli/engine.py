@@ -32,8 +32,10 @@ from stbphd_cli.dynamics.point_mass import (
     integrate_batch,
     step_times,
 )
-from stbphd_cli.filters import StreamOutput
+from stbphd_cli.filters import ChunkFilter, StreamOutput
 from stbphd_cli.filters.common import prior_cov
+from stbphd_cli.filters.compiled import ChunkInputs
+from stbphd_cli.filters.model import process_intensity
 from stbphd_cli.results import TrialArrays
 from stbphd_cli.sim import world as worlds
 from stbphd_cli.sim.gripper import place_plan, plan_profile
@@ -66,7 +68,7 @@ def supports(spec: TrialSpec) -> str | None:
         return "the closed loop steps the filter and the simulator together"
     if spec.dynamics.name != "point_mass":
         return f"dynamics={spec.dynamics.name} has no batched integrator"
-    if not hasattr(FILTERS.get(spec.filter.name), "run_batch"):
+    if not issubclass(FILTERS.get(spec.filter.name), ChunkFilter):
         return f"filter={spec.filter.name} has no batched kernel"
     return None
 
@@ -123,11 +125,12 @@ def filter_stage(
 ) -> tuple[StreamOutput, np.ndarray]:
     """The job's filter over B trials' measurements from the priors m0 (B, 6), each with
     the model of the mass it is given (fmass (B,)); its outputs and seconds per trial."""
-    Q, Q_lost = _noise_per_trial(job, fmass)
     u = control_input(meas.force, fmass[:, None, None])
+    inp = ChunkInputs(u, meas.available, meas.obs, meas.off, noise_per_trial(job, fmass),
+                      np.zeros(fmass.size, dtype=np.uint64))  # fmt: skip
     t0 = time.perf_counter()
-    out = job.filt.run_batch(u, meas, m0, job.P0, Q, Q_lost, slots=4)
-    return out, np.full(fmass.size, (time.perf_counter() - t0) / fmass.size)
+    out = job.filt.run_chunk(inp, m0, job.P0, slots=4)
+    return StreamOutput(*out), np.full(fmass.size, (time.perf_counter() - t0) / fmass.size)
 
 
 def no_filter(
@@ -298,24 +301,16 @@ def _relative(fields: list, points: np.ndarray, block: int = 64) -> np.ndarray:
     return out
 
 
-def _noise_per_trial(job: Job, fmass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The filter's Q and Q_lost (B, 6, 6) for the mass each trial gives it."""
-    B = fmass.size
-    Q, Q_lost = np.empty((B, 6, 6)), np.empty((B, 6, 6))
-    built: dict[float, tuple] = {}
-    for i, m in enumerate(fmass):
-        if m not in built:
-            f = job.filt if m == job.mass else build_filter(job.spec, m, known_start(job.spec))[0]
-            built[m] = _process_noise(f)
-        Q[i], Q_lost[i] = built[m]
-    return Q, Q_lost
-
-
-def _process_noise(filt) -> tuple[np.ndarray, np.ndarray]:
-    phd = getattr(filt, "phd", filt)
-    if hasattr(phd, "Q_lost"):
-        return phd.model.Q, phd.Q_lost
-    return filt.model.Q, filt.model.Q + filt.Q_missing
+def noise_per_trial(job: Job, fmass: np.ndarray) -> np.ndarray:
+    """[q, q_miss] (B, 2) of the filter's model for the mass each trial gives it."""
+    spec, fc = job.spec, job.spec.filter
+    kin = job.filt.model.kinematic
+    sigma_k = float(np.sqrt(job.filt.model.q)) if kin else None
+    q = [
+        process_intensity(m, float(spec.sensor.force_std), float(fc.accel_std), sigma_k)
+        for m in fmass
+    ]
+    return np.column_stack([q, np.full(fmass.size, job.filt.q_miss)])
 
 
 if __name__ == "__main__":  # compile_filter_elsewhere's child

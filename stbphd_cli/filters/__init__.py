@@ -10,8 +10,7 @@ A filter is a frozen dataclass of hyperparameters, registered by name (registry.
     step(state, u, Z) -> (state, StepOutput)  one time step (u None: a lost F/T sample)
     run(u, meas, m0, P0, rng) -> StreamOutput the whole stream (u (N, 3) the control of
                                               every step): FilterBase steps in Python;
-                                              gm_phd and stb_phd override it with a
-                                              compiled loop over the same kernel
+                                              a ChunkFilter runs its compiled kernel
 
 A module here imports only streams, units, fields, registry and filters/*: the filters know
 nothing of the simulator (see tests/test_layout.py).
@@ -25,6 +24,7 @@ from typing import Any, Callable, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 
+from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, run_streams
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.streams import MeasurementBatch, Measurements, control_input
 
@@ -143,10 +143,30 @@ class FilterBase:
         return collect(outs)
 
 
-class BatchedFilter(FilterBase):
-    """A filter with a compiled run_batch(u, batch, m0, P0, Q, Q_lost, slots) over B
-    trials (filters/kernels.py): its `run` is run_batch of one trial (the numbers `step`
-    gives; tested)."""
+class ChunkFilter(FilterBase):
+    """A filter that runs as a compiled chunk kernel (filters/compiled/__init__.py: the
+    contract). Subclasses give KERNEL (the <f>_advance function), `constants()` (its
+    Constants) and `initial_state(m0, P0, seeds)`; `q_miss` (sigma_miss^2) and `cap` (the most
+    estimates a step can extract) are attributes or properties. `run_chunk` runs B whole
+    streams, `run` one (the numbers `step` gives: tested)."""
+
+    KERNEL: ClassVar[Callable]  # staticmethod(<f>_advance): a numba dispatcher binds as a method
+
+    def noise(self, B: int) -> np.ndarray:
+        """[q, q_miss] (B, 2) of this filter's model for B trials."""
+        return np.broadcast_to([self.model.q, self.q_miss], (B, 2)).copy()  # type: ignore[attr-defined]
+
+    def run_chunk(
+        self, inp: ChunkInputs, m0: np.ndarray, P0: np.ndarray, slots: int = 4
+    ) -> ChunkOutputs:
+        """B whole streams from the priors m0 (B, 6), P0 (6, 6) (compiled.run_streams)."""
+
+        def init(rows: np.ndarray):
+            return self.initial_state(m0[rows], P0, inp.seeds[rows])  # type: ignore[attr-defined]
+
+        cap = int(self.cap)  # type: ignore[attr-defined]
+        tau = self.model.tau  # type: ignore[attr-defined]
+        return run_streams(self.KERNEL, init, tau, inp, self.constants(), min(slots, cap), cap)  # type: ignore[attr-defined]
 
     def run(
         self,
@@ -156,7 +176,16 @@ class BatchedFilter(FilterBase):
         P0: np.ndarray,
         rng: np.random.Generator | None = None,
     ) -> StreamOutput:
-        return self.run_batch(u[None], MeasurementBatch.of(meas), m0[None], P0).row(0)  # type: ignore[attr-defined]
+        batch = MeasurementBatch.of(meas)
+        seeds = np.array([seed_of(rng)], dtype=np.uint64)
+        inp = ChunkInputs(u[None], batch.available, batch.obs, batch.off, self.noise(1), seeds)
+        out = self.run_chunk(inp, m0[None], P0)
+        return StreamOutput(*(x[0] for x in out))
+
+
+def seed_of(rng: np.random.Generator | None) -> int:
+    """A trial's filter seed (uint64) drawn from its generator (0 without one)."""
+    return 0 if rng is None else int(rng.integers(2**63))
 
 
 def check_stream(meas: Measurements) -> None:

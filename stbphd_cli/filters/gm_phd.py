@@ -31,8 +31,10 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from numba import njit
 
-from stbphd_cli.filters import NAN3, NAN33, BatchedFilter, StepOutput, StreamOutput
+from stbphd_cli.filters import NAN3, NAN33, ChunkFilter, StepOutput
 from stbphd_cli.filters.common import RfsParams, birth_cov, clutter_intensity, missing_cov
+from stbphd_cli.filters.compiled.phd import PhdConstants, phd_advance, phd_state
+from stbphd_cli.filters.compiled.phd import PhdState as PhdChunkState
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
     gm_phd_predict,
@@ -41,10 +43,8 @@ from stbphd_cli.filters.gaussian import (
     prune_merge_cap,
     reduce_mixture,
 )
-from stbphd_cli.filters.kernels import PhdBatchKernel, phd_run, stream_args, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import MeasurementBatch
 
 
 @dataclass
@@ -122,8 +122,9 @@ def phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R):
 
 @FILTERS.register("gm_phd")
 @dataclass(frozen=True)
-class GmPhd(BatchedFilter):
+class GmPhd(ChunkFilter):
     Params: ClassVar[type] = GmPhdParams
+    KERNEL: ClassVar = staticmethod(phd_advance)
 
     model: LinearModel
     p_survival: float
@@ -131,6 +132,7 @@ class GmPhd(BatchedFilter):
     kappa: float  # clutter intensity per m^3
     Q_missing: np.ndarray
     Q_lost: np.ndarray  # Q + Q_missing
+    q_miss: float  # sigma_miss^2: Q_missing = q_miss G G^T
     birth_weight: float
     birth_cov: np.ndarray
     prune_threshold: float
@@ -147,6 +149,7 @@ class GmPhd(BatchedFilter):
             kappa=clutter_intensity(p),
             Q_missing=missing_cov(model, p),
             Q_lost=model.Q + missing_cov(model, p),
+            q_miss=float(p.missing_accel_std) ** 2,
             birth_weight=float(p.birth_weight),
             birth_cov=birth_cov(p),
             prune_threshold=float(p.prune_threshold),
@@ -161,7 +164,7 @@ class GmPhd(BatchedFilter):
         return PhdKernel(mdl.F, mdl.B, mdl.Q, self.Q_lost, mdl.H, mdl.R, *self.mixture_constants())
 
     def mixture_constants(self) -> tuple:
-        """What both kernel structs (PhdKernel, kernels.PhdBatchKernel) take after the
+        """What both kernel structs (PhdKernel, compiled.phd.PhdConstants) take after the
         model, in their field order: birth_cov, p_survival, p_detect, kappa, birth_weight,
         prune, merge, extract, cap."""
         return (
@@ -253,9 +256,12 @@ class GmPhd(BatchedFilter):
         est, cov = self.estimate(s.gm)
         return s, StepOutput(est, cov, np.nan, False, NAN3)
 
-    def batch_kernel(self, **stb) -> PhdBatchKernel:
-        """The constants of the compiled stream (kernels.py); `stb` STB-PHD's own."""
-        mdl, sm = self.model, structured(self.model)
+    @property
+    def cap(self) -> int:
+        return self.max_components
+
+    def constants(self, **stb) -> PhdConstants:
+        """The constants of the compiled kernel (compiled/phd.py); `stb` STB-PHD's own."""
         extra = dict(
             stb=False,
             gamma=0.0,
@@ -268,44 +274,12 @@ class GmPhd(BatchedFilter):
             reweight=False,
         )
         extra.update(stb)
-        return PhdBatchKernel(*sm, mdl.R, *self.mixture_constants(), **extra)
+        return PhdConstants(self.model.kinematic, self.model.R, *self.mixture_constants(), **extra)
 
     def reference_start(self, m0: np.ndarray) -> np.ndarray:
         """Where a physics reference would start: the prior mean (B, 6) (GM-PHD has none)."""
         return m0
 
-    def run_batch(
-        self,
-        u: np.ndarray,
-        batch: MeasurementBatch,
-        m0: np.ndarray,
-        P0: np.ndarray,
-        Q: np.ndarray | None = None,
-        Q_lost: np.ndarray | None = None,
-        slots: int | None = None,
-    ) -> StreamOutput:
-        """B whole streams in one compiled, parallel call (kernels.phd_streams, the
-        arithmetic of `step`): u (B, N, 3), m0 (B, 6), P0 (6, 6), the process noise Q and
-        Q_lost (B, 6, 6) if the trials' filter masses differ (default: this filter's);
-        `slots` estimates kept per step (default max_components; a trial needing more is
-        re-run with all). Returns a StreamOutput with a leading trial axis."""
-        return run_phd_batch(self, self, u, batch, m0, P0, Q, Q_lost, slots)
-
-
-def run_phd_batch(
-    filt, phd: GmPhd, u, batch: MeasurementBatch, m0, P0, Q, Q_lost, slots: int | None
-) -> StreamOutput:
-    """kernels.phd_run of GM-PHD `phd`'s model with the stream constants and reference
-    start of `filt` (the GmPhd itself, or the StbPhd around it)."""
-    k = filt.batch_kernel()
-    Q = phd.model.Q if Q is None else Q
-    Q_lost = phd.Q_lost if Q_lost is None else Q_lost
-    out = phd_run(
-        k,
-        *stream_args(u, batch, m0, P0, Q, Q_lost),
-        np.ascontiguousarray(filt.reference_start(m0)),
-        k.cap if slots is None else min(int(slots), k.cap),
-    )
-    return StreamOutput(
-        out["est"], out["n_est"], out["est_cov"], out["kl"], out["fired"], out["refs"]
-    )
+    def initial_state(self, m0: np.ndarray, P0: np.ndarray, seeds=None) -> PhdChunkState:
+        """The prior of B trials in the kernel's layout (compiled/phd.py: phd_state)."""
+        return phd_state(m0, P0, self.reference_start(m0), self.constants())

@@ -21,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import NAN3, BatchedFilter, FilterBase, StepOutput, StreamOutput
+from stbphd_cli.filters import NAN3, ChunkFilter, FilterBase, StepOutput
 from stbphd_cli.filters.common import (
     SingleParams,
     gate_field,
@@ -29,11 +29,11 @@ from stbphd_cli.filters.common import (
     missing_cov,
     nearest_in_gate,
 )
+from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
+from stbphd_cli.filters.compiled.kf import KfConstants, kf_advance, kf_state
 from stbphd_cli.filters.gaussian import kf_predict
-from stbphd_cli.filters.kernels import KfBatchKernel, kf_run, stream_args, structured
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.streams import MeasurementBatch
 
 
 @dataclass
@@ -66,12 +66,15 @@ class SingleGaussian(FilterBase):
     """Shared predict (with control, held over lost steps) and step driver."""
 
     model: LinearModel
-    Q_missing: np.ndarray
+    Q_missing: np.ndarray  # q_miss G G^T
     gate: float
+    q_miss: float  # sigma_miss^2
 
     @classmethod
     def build(cls, p, model: LinearModel):
-        return cls(model, missing_cov(model, p), gate_threshold(p.gate_prob), **cls.extra(p, model))
+        q_miss = float(p.missing_accel_std) ** 2
+        gate = gate_threshold(p.gate_prob)
+        return cls(model, missing_cov(model, p), gate, q_miss, **cls.extra(p, model))
 
     @staticmethod
     def extra(p, model: LinearModel) -> dict:
@@ -106,55 +109,39 @@ class SingleGaussian(FilterBase):
 
 
 @dataclass(frozen=True)
-class CompiledGaussian(BatchedFilter, SingleGaussian):
-    """A single Gaussian whose step, run and run_batch are the compiled kernel
-    (kernels.kf_streams): predict with F, B and Q of the shared model, then, if UPDATES, the
+class CompiledGaussian(ChunkFilter, SingleGaussian):
+    """A single Gaussian whose step, run and run_chunk are the compiled kernel
+    (compiled/kf.py): predict with F, B and Q of the shared model, then, if UPDATES, the
     Kalman update with the gated nearest observation."""
 
     UPDATES: ClassVar[bool] = False
+    KERNEL: ClassVar = staticmethod(kf_advance)
+    cap: ClassVar[int] = 1
 
-    def batch_kernel(self) -> KfBatchKernel:
-        sm = structured(self.model)
-        return KfBatchKernel(sm.tau, sm.b_pos, sm.b_vel, self.model.R, self.gate, self.UPDATES)
+    def constants(self) -> KfConstants:
+        return KfConstants(self.model.kinematic, self.model.R, self.gate, self.UPDATES)
 
-    def _kernel_run(self, u, batch, m0, P0, Q, Q_lost, u_prev):
-        Q = self.model.Q if Q is None else Q
-        Q_lost = self.model.Q + self.Q_missing if Q_lost is None else Q_lost
-        return kf_run(
-            self.batch_kernel(),
-            *stream_args(u, batch, m0, P0, Q, Q_lost),
-            np.zeros((u.shape[0], 3)) if u_prev is None else np.ascontiguousarray(u_prev),
-        )
-
-    def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
-        """B whole streams in one compiled call (see GmPhd.run_batch)."""
-        out = self._kernel_run(u, batch, m0, P0, Q, Q_lost, None)
-        B, N = batch.available.shape
-        return StreamOutput(
-            out["est"],
-            out["n_est"],
-            out["est_cov"],
-            np.full((B, N), np.nan),
-            np.zeros((B, N), dtype=bool),
-            np.full((B, N, 3), np.nan),
-        )
+    def initial_state(self, m0: np.ndarray, P0: np.ndarray, seeds=None):
+        return kf_state(m0, P0)
 
     def step(self, s: GaussState, u: np.ndarray | None, Z: np.ndarray):
         """One step: the kernel on a one-step stream from the state."""
-        Z = np.asarray(Z, dtype=float).reshape(-1, 3)
+        Z = np.ascontiguousarray(np.asarray(Z, dtype=float).reshape(-1, 3))
         have = u is not None
-        batch = MeasurementBatch(
-            np.zeros((1, 1, 3)),
-            np.zeros((1, 1, 3)),
-            np.ascontiguousarray(Z),
-            np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+        st = kf_state(s.m[None], s.P)
+        st.last_u[0] = s.last_u
+        inp = ChunkInputs(
+            (u if have else s.last_u).reshape(1, 1, 3),
             np.array([[have]]),
-            np.array([[Z.shape[0] > 0]]),
+            Z,
+            np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+            self.noise(1),
+            np.zeros(1, dtype=np.uint64),
         )
-        uu = (u if have else s.last_u).reshape(1, 1, 3)
-        out = self._kernel_run(uu, batch, s.m[None], s.P, None, None, s.last_u[None])
-        m, P = out["m_end"][0], out["P_end"][0]
-        return GaussState(m, P, uu[0, 0].copy()), StepOutput(
+        out = ChunkOutputs.empty(1, 1, 1)
+        advance(self.KERNEL, self.model.tau, st, inp, self.constants(), out)
+        m, P = st.m[0], st.P[0]
+        return GaussState(m, P, st.last_u[0].copy()), StepOutput(
             m[None, :3], P[:3, :3], np.nan, False, NAN3
         )
 

@@ -23,9 +23,10 @@ import numpy as np
 @dataclass(frozen=True)
 class LinearModel:
     """F (6, 6), B (6, 3) the control matrix of the prediction (0 for a kinematic model),
-    Q (6, 6), H (3, 6), R (3, 3); tau (s) and the mass the filter is given (kg); G (6, 3)
-    the acceleration input matrix; x0_known (6,) the initial state the task gives (Table 1's
-    speed and Table 3's initial CoG; STB-PHD's `reference_init: known`), or None."""
+    Q (6, 6) = q G G^T, H (3, 6), R (3, 3); tau (s) and the mass the filter is given (kg); G
+    (6, 3) the acceleration input matrix; x0_known (6,) the initial state the task gives
+    (Table 1's speed and Table 3's initial CoG; STB-PHD's `reference_init: known`), or None;
+    q the white-acceleration intensity of Q (m^2/s^4)."""
 
     tau: float
     mass: float
@@ -36,6 +37,7 @@ class LinearModel:
     R: np.ndarray
     G: np.ndarray
     x0_known: np.ndarray | None = None
+    q: float = 0.0
 
     @property
     def kinematic(self) -> bool:
@@ -60,10 +62,19 @@ def cog_model(
     F = np.block([[I3, tau * I3], [Z3, I3]])
     G = np.vstack([0.5 * tau**2 * I3, tau * I3])
     H = np.hstack([I3, Z3])
-    if kinematic_accel_std is None:
-        Q = (force_std**2 / mass**2 + accel_std**2) * (G @ G.T)
-        return LinearModel(tau, mass, F, G, Q, H, np.asarray(R, dtype=float), G, x0_known)
-    Q = kinematic_accel_std**2 * (G @ G.T)
+    q = process_intensity(mass, force_std, accel_std, kinematic_accel_std)
+    B = G if kinematic_accel_std is None else np.zeros_like(G)
     return LinearModel(
-        tau, mass, F, np.zeros_like(G), Q, H, np.asarray(R, dtype=float), G, x0_known
+        tau, mass, F, B, q * (G @ G.T), H, np.asarray(R, dtype=float), G, x0_known, q
     )
+
+
+def process_intensity(
+    mass: float, force_std: float, accel_std: float, kinematic_accel_std: float | None = None
+) -> float:
+    """q of Q = q G G^T: sigma_F^2 / M^2 + sigma_a^2 for the force-driven model (what the
+    measured force leaves unknown, for the mass M the filter is given), sigma_k^2 for the
+    kinematic one."""
+    if kinematic_accel_std is None:
+        return force_std**2 / mass**2 + accel_std**2
+    return kinematic_accel_std**2

@@ -44,8 +44,9 @@ import numpy as np
 from numba import njit
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import BatchedFilter, StepOutput, StreamOutput
+from stbphd_cli.filters import ChunkFilter, StepOutput
 from stbphd_cli.filters.common import RfsParams
+from stbphd_cli.filters.compiled.phd import PhdConstants, phd_advance, phd_state
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
     gain_terms,
@@ -56,8 +57,7 @@ from stbphd_cli.filters.gaussian import (
     quad,
     updated_means,
 )
-from stbphd_cli.filters.gm_phd import NO_U, GmPhd, PhdState, phd_step, run_phd_batch
-from stbphd_cli.filters.kernels import PhdBatchKernel
+from stbphd_cli.filters.gm_phd import NO_U, GmPhd, PhdState, phd_step
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
 from stbphd_cli.units import from_cm2
@@ -188,8 +188,9 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
 
 @FILTERS.register("stb_phd")
 @dataclass(frozen=True)
-class StbPhd(BatchedFilter):
+class StbPhd(ChunkFilter):
     Params: ClassVar[type] = StbPhdParams
+    KERNEL: ClassVar = staticmethod(phd_advance)
 
     phd: GmPhd
     gamma: float
@@ -265,9 +266,21 @@ class StbPhd(BatchedFilter):
         state = StbPhdState(PhdState(gm, last_u, anchor), ref, R_t, resid, n)
         return state, StepOutput(est, cov, kl, fire, ref[:3])
 
-    def batch_kernel(self) -> PhdBatchKernel:
-        """The GM-PHD constants of the compiled stream plus STB-PHD's (kernels.py)."""
-        return self.phd.batch_kernel(
+    @property
+    def model(self) -> LinearModel:
+        return self.phd.model
+
+    @property
+    def q_miss(self) -> float:
+        return self.phd.q_miss
+
+    @property
+    def cap(self) -> int:
+        return self.phd.max_components
+
+    def constants(self) -> PhdConstants:
+        """The GM-PHD constants of the compiled kernel plus STB-PHD's (compiled/phd.py)."""
+        return self.phd.constants(
             stb=True,
             gamma=self.gamma,
             kl_threshold=self.kl_threshold,
@@ -287,7 +300,6 @@ class StbPhd(BatchedFilter):
             return np.broadcast_to(known, m0.shape)
         return m0
 
-    def run_batch(self, u, batch, m0, P0, Q=None, Q_lost=None, slots=None) -> StreamOutput:
-        """B whole streams in one compiled, parallel call (GmPhd.run_batch with STB-PHD's
-        constants and reference start: the arithmetic of `step`)."""
-        return run_phd_batch(self, self.phd, u, batch, m0, P0, Q, Q_lost, slots)
+    def initial_state(self, m0: np.ndarray, P0: np.ndarray, seeds=None):
+        """The prior of B trials in the kernel's layout, the reference at reference_start."""
+        return phd_state(m0, P0, self.reference_start(m0), self.constants())
