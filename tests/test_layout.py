@@ -63,6 +63,7 @@ BASE = {
     "stbphd_cli.lock",
     "stbphd_cli.threads",
     "stbphd_cli.machine",
+    "stbphd_cli.draws",
 }
 TOP = {
     "stbphd_cli.engine",
