@@ -121,7 +121,8 @@ def poisson_draw(k0, k1, trial, strm, i, lam):
     if lam < 30.0:
         n, acc, limit, a = 0, 0.0, -lam, 0
         while True:
-            u, v = uniform_pair(k0, k1, trial, strm, i * ATTEMPTS + a // 2)  # (lam < 30: < 128 uniforms, almost surely)
+            # lam < 30 needs fewer than 2 ATTEMPTS uniforms but with negligible probability
+            u, v = uniform_pair(k0, k1, trial, strm, i * ATTEMPTS + a // 2)
             x = u if a % 2 == 0 else v
             a += 1
             acc += np.log(1.0 - x)

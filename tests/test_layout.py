@@ -91,6 +91,7 @@ def allowed(name: str) -> set[str] | None:
             "stbphd_cli.io",
             "stbphd_cli.threads",
             "stbphd_cli.machine",
+            "stbphd_cli.jit",
         }
     if name.startswith("stbphd_cli.filters"):
         return BASE - {"stbphd_cli.io", "stbphd_cli.cache"} | sub("stbphd_cli.filters")
