@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from stbphd_cli.recordings.checks import ROWS, Where
 from stbphd_cli.recordings.errors import RecordingError
 
 QUAT = ["qx", "qy", "qz", "qw"]
@@ -22,9 +23,10 @@ RPY = ["roll", "pitch", "yaw"]
 UNIT_TOL = 1e-3  # |q| may differ from 1 by this much (rounding in a CSV), no more
 
 
-def sensor_orientation(path: Path, df: pd.DataFrame, rc) -> np.ndarray:
-    """R_ws (N, 3, 3) for every row of the table, validated: a recording error (ValueError
-    from `error`) names the file, the problem and the row."""
+def sensor_orientation(path: Path, df: pd.DataFrame, rc, at: Where = ROWS) -> np.ndarray:
+    """R_ws (N, 3, 3) for every row of the table, validated: a RecordingError names the
+    file, the problem and the place (`at`, a checks.Where: the row, or a bag's topic and
+    stamp)."""
     from scipy.spatial.transform import Rotation
 
     have_q = [c for c in QUAT if c in df.columns]
@@ -55,7 +57,8 @@ def sensor_orientation(path: Path, df: pd.DataFrame, rc) -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise RecordingError(
-            f"{path}: missing orientation ({', '.join(cols)}) at row {i + 1}: every sample needs it"
+            f"{path}: missing orientation ({', '.join(cols)}) {at(i, cols[0])}: every sample "
+            "needs it"
         )
     if cols is RPY:
         return Rotation.from_euler("xyz", v, degrees=True).as_matrix()
@@ -64,7 +67,7 @@ def sensor_orientation(path: Path, df: pd.DataFrame, rc) -> np.ndarray:
     if off.any():
         i = int(np.flatnonzero(off)[0])
         raise RecordingError(
-            f"{path}: non-unit quaternion at row {i + 1} (|q| = {norm[i]:.6g}; allowed "
+            f"{path}: non-unit quaternion {at(i, 'qx')} (|q| = {norm[i]:.6g}; allowed "
             f"1 +- {UNIT_TOL:g}): normalise qx, qy, qz, qw"
         )
     return Rotation.from_quat(v / norm[:, None]).as_matrix()
