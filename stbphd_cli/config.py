@@ -229,6 +229,14 @@ def validate(cfg: DictConfig) -> list[str]:
         )
     if cfg.source.name == "recording" and not cfg.recording.path:
         errors.append("recording.path=None: must name a recording file (CSV, Parquet or ROS 2 bag)")
+    if cfg.source.name != "recording":  # recording.* keys the simulator would ignore
+        for k, v in vars(RecordingParams()).items():
+            said = any(e.startswith(f"recording.{k}=") for e in errors)
+            if _plain(cfg.recording[k]) != v and not said:
+                given = _fmt(_plain(cfg.recording[k]))
+                errors.append(
+                    f"recording.{k}={given}: needs source=recording (else the simulator runs)"
+                )
     if cfg.dynamics.get("mode") == "reduced" and cfg.controller.name != "none":
         errors.append(
             f"dynamics.mode=reduced: a translating gripper only; with "

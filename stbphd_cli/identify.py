@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stbphd_cli.recordings.checks import check_order
 from stbphd_cli.recordings.identify import (
     LoadEstimate,
     StaticRule,
@@ -23,7 +24,7 @@ from stbphd_cli.recordings.readers import (
     RecordingError,
     RecordingParams,
     check_values,
-    read_table,
+    read,
 )
 
 LOAD_KEYS = ("mass_kg", "cog_m", "force_bias_n", "torque_bias_nm")
@@ -62,21 +63,21 @@ def identify_recording(
     max_condition: float = 30.0,
 ) -> LoadEstimate:
     """Read the recording, find its static stretches (the rule, or a 0/1 column) and
-    solve for the load. Raises RecordingError on a bad file or too few static samples."""
+    solve for the load. Raises RecordingError on a bad file, too few static samples or a
+    mass that is not positive (the force columns of the other sign: the hint names
+    recording.force_sign)."""
     from stbphd_cli.recordings.orientation import sensor_orientation, wrench_in_sensor
 
     rule = StaticRule() if rule is None else rule
     path = Path(str(rc.path)).expanduser()
-    df = read_table(path, rc)
+    df, at = read(path, rc)
     missing = [c for c in ["time", *FORCE, *TORQUE] if c not in df.columns]
     if missing:
         raise RecordingError(f"{path}: missing column(s) {', '.join(missing)}")
-    check_values(path, df)  # finite, no corrupt magnitudes: as a run's reader checks
+    check_values(path, df, at)  # finite, no corrupt magnitudes: as a run's reader checks
     t = df["time"].to_numpy(dtype=float)
-    if (np.diff(t) <= 0).any():
-        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-        raise RecordingError(f"{path}: time does not increase at row {i + 2}")
-    R = sensor_orientation(path, df, rc)
+    check_order(path, t, at)
+    R = sensor_orientation(path, df, rc, at)
     F_s, T_s = wrench_in_sensor(
         df[FORCE].to_numpy(dtype=float), df[TORQUE].to_numpy(dtype=float), R, rc
     )
@@ -93,7 +94,15 @@ def identify_recording(
             "several poses, relax the rule (--force-rate, --angular-rate) or give --static-column"
         )
     g_s = gravity_in_sensor(np.ascontiguousarray(R[keep]))
-    return solve(F_s[keep], T_s[keep], g_s, labels[keep], max_condition)
+    est = solve(F_s[keep], T_s[keep], g_s, labels[keep], max_condition)
+    if not est.mass_kg > 0:  # F = -m g_s + b_F: the raw reading gives -m
+        sign = float(rc.force_sign)
+        raise RecordingError(
+            f"{path}: identified mass {est.mass_kg:.5g} kg is not positive: the force columns "
+            "look like the raw sensor reading (the load's force on the sensor, the other "
+            f"sign): set recording.force_sign={-sign:g}"
+        )
+    return est
 
 
 def table(est: LoadEstimate, title: str):

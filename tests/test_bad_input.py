@@ -109,6 +109,12 @@ RUN = [
     ("recording.force_sign=2", "recording.force_sign=2.0: must be 1 or -1"),
     ("recording.wrench_frame=up", "recording.wrench_frame='up': must be sensor or world"),
     ("recording.force_bias_n=[1,nan,1]", "recording.force_bias_n=[1.0, nan, 1.0]: must be"),
+    ("recording.path=/x.csv", "recording.path='/x.csv': needs source=recording"),
+    ("recording.sync=interpolate", "recording.sync='interpolate': needs source=recording"),
+    ("recording.force_sign=-1", "recording.force_sign=-1.0: needs source=recording"),
+    ("recording.sync=cubic", "recording.sync='cubic': must be nearest or interpolate"),
+    ("recording.max_skew_s=-1", "recording.max_skew_s=-1.0: must be"),
+    ("recording.decimate=median", "recording.decimate='median': must be mean or last"),
     ("engine=batched filter=lmb", "engine=batched: cannot run this job"),
 ]
 
@@ -165,9 +171,46 @@ def _quat(d):
     return d.assign(qx=0.0, qy=0.0, qz=0.0, qw=0.9)
 
 
+def _from_row_41(cols, k):
+    def change(d):
+        d = d.copy()
+        d.loc[40:, cols] *= k
+        return d
+
+    return change
+
+
+def _twice(d):
+    return d.assign(extra=d.fz).rename(columns={"extra": "fz"})
+
+
+COG = ["cog_x", "cog_y", "cog_z"]
 RECORDINGS = [
     (_ms, "time looks like milliseconds"),
-    (_mN, "at row 41 is 1e+03 times that of the first rows"),
+    (lambda d: d.assign(time=d.time * 1e6, prior_t=d.prior_t * 1e6), "looks like microseconds"),
+    (
+        lambda d: d.assign(time=d.time / 60, prior_t=d.prior_t / 60),
+        "97 samples at 1200 Hz span 0.0825 s, 1 step(s) of tau = 0.05 s (at least 3)",
+    ),
+    (lambda d: d.assign(time=d.time / 3600, prior_t=0.0), "a sample rate of 7.2e+04 Hz"),
+    (_mN, "fx, fy, fz change scale at row 41: the norm goes from 287.2 N (rows 36-40)"),
+    (_from_row_41(["fx", "fy", "fz"], 1 / 4.4482216), "(looks like lbf: multiply by 4.448)"),
+    (_from_row_41(COG, 100.0), "cog_x, cog_y, cog_z change scale at row 41"),
+    (_from_row_41(COG, 1000.0), "(looks like mm: divide by 1000)"),
+    (_from_row_41(["true_x", "true_y", "true_z"], 100.0), "true_x, true_y, true_z change scale"),
+    (lambda d: d.assign(cog_x=d.cog_x * 100), "more than 10 m from the origin"),
+    (lambda d: d.iloc[:1], "1 row: a recording needs at least 3 F/T samples"),
+    (lambda d: d.iloc[:2], "2 rows: a recording needs at least 3"),
+    (
+        lambda d: d.assign(time=d.time - 1.0, prior_t=d.prior_t - 1.0),
+        "time starts at -0.95 s at row 1",
+    ),
+    (
+        lambda d: d.assign(fx=-d.fx, fy=-d.fy, fz=-d.fz, tx=-d.tx, ty=-d.ty, tz=-d.tz),
+        "looks like the raw sensor reading (the cut's force on the sensor): set "
+        "recording.force_sign=-1",
+    ),
+    (_twice, "column 'fz' appears twice in the header (columns 4 and 24)"),
     (_gap, "gap of"),
     (_no_cog, "cog_x/y/z are empty on every row"),
     (_huge, "row 11"),
@@ -241,6 +284,18 @@ def test_run_dir_that_is_a_file_is_refused(capsys, tmp_path):
 )
 def test_other_commands_refuse(capsys, tmp_path, argv, needle):
     assert needle in refused(capsys, tmp_path, argv)
+
+
+def test_identify_refuses_a_raw_sign_recording(capsys, tmp_path):
+    """The sample multi-pose recording with its wrench negated (the raw reading): a negative
+    mass is refused with the sign hint, and no load file is written."""
+    poses = os.path.join(os.path.dirname(SAMPLE), "synthetic_poses.csv")
+    d = pd.read_csv(poses)
+    d[["fx", "fy", "fz", "tx", "ty", "tz"]] *= -1
+    d.to_csv(tmp_path / "raw.csv", index=False)
+    line = refused(capsys, tmp_path, ["identify", str(tmp_path / "raw.csv"), "--out", "l.yaml"])
+    assert "is not positive" in line and "set recording.force_sign=-1" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["raw.csv"]
 
 
 def test_the_catalogue_is_large():

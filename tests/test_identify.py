@@ -365,3 +365,48 @@ def test_bag_orientation_comes_from_a_pose_topic(tmp_path):
     assert b.n_samples == a.n_samples
     assert b.mass_kg == pytest.approx(a.mass_kg, rel=1e-9)
     np.testing.assert_allclose(b.cog_m, a.cog_m, rtol=1e-7)
+
+
+def test_raw_sign_recording_is_refused_with_the_sign_hint(tmp_path):
+    """The raw reading (the load's force on the sensor, every wrench column negated)
+    regresses to mass -M: refused naming recording.force_sign=-1; with that option the
+    same file gives the load back."""
+    df = pose_recording(
+        M, C, BF, BT, random_quats(8, np.random.default_rng(21)), np.random.default_rng(22)
+    )
+    good = identify_recording(recording_params(_csv(tmp_path / "p.csv", df), []))
+    raw = df.assign(**{c: -df[c] for c in ("fx", "fy", "fz", "tx", "ty", "tz")})
+    path = _csv(tmp_path / "raw.csv", raw)
+    with pytest.raises(
+        RecordingError, match=r"mass -[12][.0-9]* kg is not positive.*force_sign=-1"
+    ):
+        identify_recording(recording_params(path, []))
+    e = identify_recording(recording_params(path, ["recording.force_sign=-1"]))
+    assert e.mass_kg == pytest.approx(good.mass_kg, rel=1e-12)
+    np.testing.assert_allclose(e.cog_m, good.cog_m, rtol=1e-9)
+
+
+def _csv(path, df):
+    df.to_csv(path, index=False)
+    return str(path)
+
+
+def test_degenerate_design_exits_non_zero_unless_allowed(capsys, tmp_path):
+    """Every pose a turn about the vertical: the table is printed, the one error line names
+    the undetermined parameters and --allow-degenerate, nothing is written; with
+    --allow-degenerate the load file is written and the warning printed."""
+    from stbphd_cli.cli import main
+
+    df = pose_recording(
+        M, C, BF, BT, about_axis([0, 0, 1], np.linspace(0, 300, 8)), np.random.default_rng(6)
+    )
+    rec, out = _csv(tmp_path / "flat.csv", df), tmp_path / "load.yaml"
+    assert main(["identify", rec, "--out", str(out)]) == 2
+    std = capsys.readouterr()
+    lines = std.err.strip().splitlines()
+    assert len(lines) == 1 and "not identifiable: the poses do not excite" in lines[0], std.err
+    assert "--allow-degenerate" in lines[0] and "mass (kg)" in std.out
+    assert not out.exists()
+    assert main(["identify", rec, "--out", str(out), "--allow-degenerate"]) == 0
+    assert "warning: the poses do not excite" in capsys.readouterr().err
+    assert yaml.safe_load(out.read_text())["warnings"]

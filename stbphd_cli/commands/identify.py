@@ -35,6 +35,11 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--window", type=int, default=rule.window, help="samples")
     ap.add_argument("--min-samples", type=int, default=rule.min_samples)
     ap.add_argument("--max-condition", type=float, default=30.0)
+    ap.add_argument(
+        "--allow-degenerate",
+        action="store_true",
+        help="write the load even when the poses do not determine every parameter",
+    )
     args = ap.parse_args(argv)
     for name, v in (
         ("--force-rate", args.force_rate),
@@ -58,6 +63,11 @@ def main(argv: list[str]) -> int:
     console = Console()
     console.print(table(est, f"load identified from {args.recording}"))
     console.print(pose_table(est))
+    if est.warnings and not args.allow_degenerate:  # the table shows what is undetermined
+        return fail(
+            f"{args.recording}: not identifiable: {'; '.join(est.warnings)} (--allow-degenerate "
+            "writes the load anyway)"
+        )
     for w in est.warnings:
         print(f"stbphd identify: warning: {w}", file=sys.stderr)
     if args.out:
