@@ -219,8 +219,9 @@ def test_tare_removes_the_sensor_bias(tmp_path, make_cfg):
 def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
     """scripts/make_sample_recordings.py, re-run into a temporary folder, writes the
     committed sample files (every number of the CSV, the Parquet and the bag read back, to
-    1e-12 relative: BLAS kernels differ by CPU in the last bits): catches a sample that is
-    stale or was not made by the simulator and `stbphd export`."""
+    1e-12 relative: BLAS kernels differ by CPU in the last bits; the load file identified
+    from the pose sample): catches a sample that is stale or was not made by the simulator,
+    `stbphd export` and `stbphd identify`."""
     import runpy
 
     script = DATA.parent.parent / "scripts" / "make_sample_recordings.py"
@@ -259,3 +260,10 @@ def test_sample_recordings_are_the_export_of_a_simulated_trial(tmp_path):
     )
     assert set(COG + TRUE) <= set(pd.read_csv(DATA / "synthetic_grasp.csv").columns)
     assert "SYNTHETIC" in (DATA / "README.md").read_text()
+    import yaml
+
+    for name in ("load.yaml", "synthetic_poses.truth.yaml"):  # the load identified, its truth
+        made, shipped = (yaml.safe_load((d / name).read_text()) for d in (tmp_path, DATA))
+        assert made.keys() == shipped.keys()
+        for k in ("mass_kg", "cog_m", "force_bias_n", "torque_bias_nm"):
+            np.testing.assert_allclose(made[k], shipped[k], rtol=1e-9, atol=1e-12)

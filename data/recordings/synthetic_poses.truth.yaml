@@ -1,14 +1,15 @@
-# the load synthetic_poses.csv was made with (scripts/make_sample_recordings.py)
-mass_kg: 2.0
+# the load synthetic_poses.csv was made with: the cut of synthetic_grasp.csv, held by
+# the same (unbiased) F/T sensor (scripts/make_sample_recordings.py)
+mass_kg: 29.25
 cog_m:
-- 0.01
-- -0.02
-- 0.08
+- 0.0032
+- 0.0134
+- -0.0312
 force_bias_n:
-- 1.0
-- -2.0
-- 3.0
-torque_bias_nm:
-- 0.1
 - 0.0
-- -0.05
+- 0.0
+- 0.0
+torque_bias_nm:
+- 0.0
+- 0.0
+- 0.0

@@ -1,56 +1,53 @@
-"""`stbphd export`: write one trial of a simulated run as a recording (CSV, Parquet or a
-ROS 2 bag), in the schema of recording.py, so that simulate -> export -> run as recording
-can be checked and users see the schema by example. Lost steps are left out (a missing row is
-data loss); the simulated prior goes on the first row (prior_* columns) of CSV and Parquet;
-a bag has no place for it, so `bag_overrides` gives it as recording.prior_* settings."""
+"""`stbphd export`: one trial of a run, written
+
+- as a recording (CSV, Parquet or a ROS 2 bag) in the schema of readers.py, so that
+  simulate -> export -> run as recording can be checked and users see the schema by
+  example. Lost steps are left out (a missing row is data loss); the simulated prior goes on
+  the first row (prior_* columns) of CSV and Parquet; a bag has no place for it, so
+  `bag_overrides` gives it as recording.prior_* settings. Simulated runs only.
+- for viewers, with the run's outputs beside its inputs: the bag's topics (export_ros.py)
+  also in one MCAP file, and a rerun recording (export_rerun.py). Any run.
+
+Nothing the user did not ask for is replaced: an existing output is refused unless `force`
+(a file by a file; a folder only by a bag over a bag), and every output is written into a
+temporary sibling and renamed into place, so a failed export leaves nothing behind.
+"""
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from stbphd_cli.recordings.export_ros import TOPICS, write_bag  # noqa: F401 (re-exported)
+from stbphd_cli.recordings.output import put, staging
 from stbphd_cli.recordings.readers import (
     COG,
     FORCE,
     GRIP,
     PRIOR,
-    QUAT,
     TORQUE,
     TRUE,
     XYZ,
     RecordingError,
 )
+from stbphd_cli.recordings.run_trial import Box, RunTrial, read_trial
 
-FORMATS = ("csv", "parquet", "rosbag")
-TOPICS = {
-    "wrench": "/ft_sensor/wrench",
-    "cog": "/cog",
-    "truth": "/cog_truth",
-    "pose": "/ft_sensor/pose",
-}
+RECORDING_FORMATS = ("csv", "parquet", "rosbag")
+FORMATS = (*RECORDING_FORMATS, "mcap", "rerun")
+FOLDER_FORMATS = ("rosbag",)  # written as a folder; every other format is one file
+EXTRA = {"rosbag": "ros", "mcap": "ros", "rerun": "rerun"}  # optional extra of a format
 
 
-def recording_frame(run_dir: Path, trial: int) -> pd.DataFrame:
-    """The recording table of `trial` from a run directory's Parquet files."""
-    steps_path, summary_path = run_dir / "trials.parquet", run_dir / "summary.parquet"
-    for p in (steps_path, summary_path):
-        if not p.is_file():
-            raise RecordingError(f"{p}: not found (is {run_dir} a completed stbphd run directory?)")
-    steps = pd.read_parquet(steps_path)
-    summary = pd.read_parquet(summary_path)
-    if trial not in set(summary["trial"]):
+def recording_frame(run: RunTrial) -> pd.DataFrame:
+    """The recording table of a simulated trial (the schema of readers.py)."""
+    if run.summary["source"] != "simulator":
         raise RecordingError(
-            f"{run_dir}: no trial {trial} (trials: {sorted(set(summary['trial']))})"
+            f"{run.run_dir}: not a simulated run; only simulated runs can be exported as a "
+            f"recording ({', '.join(RECORDING_FORMATS)}); mcap and rerun take any run"
         )
-    if (summary["source"] != "simulator").any():
-        raise RecordingError(f"{run_dir}: not a simulated run; only simulated runs can be exported")
-    st = steps[(steps["trial"] == trial) & steps["available"]].reset_index(drop=True)
-    row = summary[summary["trial"] == trial].iloc[0]
+    st = run.steps[run.steps["available"]].reset_index(drop=True)
     out = pd.DataFrame({"time": st["t"]})
     for cols, src in (
         (FORCE, "force_{}_n"),
@@ -61,7 +58,7 @@ def recording_frame(run_dir: Path, trial: int) -> pd.DataFrame:
     ):
         for c, a in zip(cols, XYZ, strict=True):
             out[c] = st[src.format(a)].to_numpy()
-    for c, v in zip(PRIOR, prior_of(steps, row), strict=True):
+    for c, v in zip(PRIOR, prior_of(run.steps, run.summary), strict=True):
         out[c] = np.nan
         out.loc[0, c] = v
     return out
@@ -77,58 +74,10 @@ def prior_of(steps: pd.DataFrame, row: pd.Series) -> list[float]:
     ]
 
 
-def write_bag(df: pd.DataFrame, path: Path) -> None:
-    """WrenchStamped on /ft_sensor/wrench, PointStamped on /cog and /cog_truth (where the
-    table has those columns), PoseStamped on /ft_sensor/pose (the sensor's orientation,
-    where it has qx..qw)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
-    Vec, Point = ts.types["geometry_msgs/msg/Vector3"], ts.types["geometry_msgs/msg/Point"]
-    Wrench, WS = ts.types["geometry_msgs/msg/Wrench"], ts.types["geometry_msgs/msg/WrenchStamped"]
-    PS, Pose = ts.types["geometry_msgs/msg/PointStamped"], ts.types["geometry_msgs/msg/Pose"]
-    Quat, PoseS = (
-        ts.types["geometry_msgs/msg/Quaternion"],
-        ts.types["geometry_msgs/msg/PoseStamped"],
-    )
-    points = [(k, cols) for k, cols in (("cog", COG), ("truth", TRUE)) if set(cols) <= set(df)]
-    posed = set(QUAT) <= set(df)
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        conns = {"wrench": w.add_connection(TOPICS["wrench"], WS.__msgtype__, typestore=ts)}
-        for k, _ in points:
-            conns[k] = w.add_connection(TOPICS[k], PS.__msgtype__, typestore=ts)
-        if posed:
-            conns["pose"] = w.add_connection(TOPICS["pose"], PoseS.__msgtype__, typestore=ts)
-        for r in df.itertuples(index=False):
-            ns = int(round(r.time * 1e9))
-            hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="world")
-            msg = WS(
-                header=hdr,
-                wrench=Wrench(
-                    force=Vec(x=r.fx, y=r.fy, z=r.fz), torque=Vec(x=r.tx, y=r.ty, z=r.tz)
-                ),
-            )
-            w.write(conns["wrench"], ns, ts.serialize_cdr(msg, WS.__msgtype__))
-            for key, cols in points:
-                p = [getattr(r, c) for c in cols]
-                if np.isfinite(p).all():
-                    m = PS(header=hdr, point=Point(x=p[0], y=p[1], z=p[2]))
-                    w.write(conns[key], ns, ts.serialize_cdr(m, PS.__msgtype__))
-            if posed:
-                pose = Pose(
-                    position=Point(x=0.0, y=0.0, z=0.0),
-                    orientation=Quat(x=r.qx, y=r.qy, z=r.qz, w=r.qw),
-                )
-                m = PoseS(header=hdr, pose=pose)
-                w.write(conns["pose"], ns, ts.serialize_cdr(m, PoseS.__msgtype__))
-
-
 def bag_overrides(run_dir: Path, trial: int) -> list[str]:
     """The `stbphd run` overrides that give a bag export its prior and topics."""
-    df = recording_frame(run_dir, trial)
-    p = df.loc[0, PRIOR].to_numpy(dtype=float)
+    run = read_trial(run_dir, trial)
+    p = prior_of(run.steps, run.summary)
     state = ",".join(f"{v:.17g}" for v in p[1:])
     return [
         f"recording.prior_t={p[0]:.17g}",
@@ -138,24 +87,79 @@ def bag_overrides(run_dir: Path, trial: int) -> list[str]:
     ]
 
 
-def export(run_dir: Path, trial: int, fmt: str, out: Path) -> Path:
-    """Write the recording atomically (a temporary sibling, then a rename)."""
+def check_out(out: Path, folder: bool, force: bool) -> None:
+    """Refuse an --out that exists, unless `force` and it is of the same kind: a file for a
+    file, a ROS 2 bag (a folder with metadata.yaml) for a bag. An empty folder is taken."""
+    if not (out.exists() or out.is_symlink()):
+        return
+    if out.is_dir() and not out.is_symlink():
+        if not folder:
+            raise RecordingError(f"--out {out}: is a folder; name the file to write")
+        if not any(out.iterdir()):
+            return
+        if not (out / "metadata.yaml").is_file():
+            raise RecordingError(f"--out {out}: a non-empty folder that is not a ROS 2 bag")
+        if not force:
+            raise RecordingError(f"--out {out}: exists; pass --force to replace it")
+        return
+    if folder:
+        raise RecordingError(f"--out {out}: is a file; a bag is a folder: name a new one")
+    if not force:
+        raise RecordingError(f"--out {out}: exists; pass --force to replace it")
+
+
+def write_atomically(out: Path, folder: bool, force: bool, write) -> Path:
+    """check_out, then write(target) on a path in a temporary sibling of `out`, renamed to
+    `out` (recordings/output.py: a failure leaves nothing behind)."""
+    out = Path(out)
+    check_out(out, folder, force)
+    with staging(out) as tmp:
+        write(tmp / out.name)
+        put(tmp / out.name, out, tmp / ".replaced")
+    return out
+
+
+def require_extra(fmt: str) -> None:
+    """RecordingError naming the extra to install when `fmt`'s library is missing."""
+    import importlib.util
+
+    module = {"ros": "rosbags", "rerun": "rerun"}.get(EXTRA.get(fmt, ""))
+    if module and importlib.util.find_spec(module) is None:
+        raise RecordingError(
+            f"--format {fmt} needs the optional extra: pip install 'stbphd[{EXTRA[fmt]}]'"
+        )
+
+
+def export(
+    run_dir: Path,
+    trial: int,
+    fmt: str,
+    out: Path,
+    force: bool = False,
+    box: Box | None = None,
+) -> Path:
+    """Write trial `trial` of `run_dir` as `fmt` to `out` (see the module docstring)."""
     if fmt not in FORMATS:
         raise RecordingError(f"--format {fmt}: must be one of {', '.join(FORMATS)}")
-    df = recording_frame(run_dir, trial)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        target = tmp / out.name
-        if fmt == "csv":
-            df.to_csv(target, index=False, float_format="%.17g")
-        elif fmt == "parquet":
-            df.to_parquet(target, index=False)
-        else:
-            write_bag(df.drop(columns=PRIOR), target)
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        os.replace(target, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
+    run = read_trial(Path(run_dir), trial, box)
+    if fmt in RECORDING_FORMATS:
+        df = recording_frame(run)
+    check_out(Path(out), fmt in FOLDER_FORMATS, force)
+    require_extra(fmt)
+    if fmt == "csv":
+        write = lambda p: df.to_csv(p, index=False, float_format="%.17g")  # noqa: E731
+    elif fmt == "parquet":
+        write = lambda p: df.to_parquet(p, index=False)  # noqa: E731
+    elif fmt == "rosbag":
+        from stbphd_cli.recordings.export_ros import write_trial_bag
+
+        write = lambda p: write_trial_bag(run, p)  # noqa: E731
+    elif fmt == "mcap":
+        from stbphd_cli.recordings.export_ros import write_trial_mcap
+
+        write = lambda p: write_trial_mcap(run, p)  # noqa: E731
+    else:
+        from stbphd_cli.recordings.export_rerun import write_trial_rrd
+
+        write = lambda p: write_trial_rrd(run, p)  # noqa: E731
+    return write_atomically(Path(out), fmt in FOLDER_FORMATS, force, write)
