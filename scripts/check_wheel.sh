@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Build the wheel, install it into a fresh virtual environment and use it from a directory
 # outside the repository, as a user who ran `pip install stbphd` would: `stbphd run`,
-# `stbphd report` (the paper's values ship as package data) and `stbphd reproduce --help`.
+# `stbphd report` (the paper's values ship as package data), `stbphd reproduce --help`, and
+# `stbphd samples` with the README's run of the grasp sample and its load file.
 #   scripts/check_wheel.sh            (CI runs it: .ci/run)
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
@@ -18,4 +19,7 @@ mkdir elsewhere && cd elsewhere
 "$work/venv/bin/stbphd" report run --out rep
 test -s rep/report.md && grep -q "paper" rep/table5.md
 "$work/venv/bin/stbphd" reproduce --help >/dev/null
-echo "wheel check: ok (installed $(ls "$work"/dist), ran run, report and reproduce --help outside the repo)"
+"$work/venv/bin/stbphd" samples --out s >/dev/null   # the sample data ship in the wheel
+"$work/venv/bin/stbphd" run source=recording recording.path=s/synthetic_grasp.csv load=s/load.yaml \
+  progress=false hydra.run.dir=rec >/dev/null
+echo "wheel check: ok (installed $(ls "$work"/dist), ran run, report, reproduce --help, samples and a sample recording outside the repo)"

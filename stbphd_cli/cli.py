@@ -18,20 +18,20 @@ from stbphd_cli.commands import EXIT_USAGE, config_dir, fail  # noqa: F401 (re-e
 COMMANDS = {
     "run": "run",
     "export": "export",
-    "view": "view",
-    "samples": "samples",
     "report": "report",
     "reproduce": "reproduce",
     "identify": "identify",
+    "view": "view",
+    "samples": "samples",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
     "export": "write one trial of a run as a recording, an MCAP or a rerun file",
-    "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
-    "samples": "write the sample recordings, a bag and a load file into a folder",
     "report": "tables (Markdown, CSV), figures and claims from runs",
     "reproduce": "run the experiments of Tables 3-7, then the report",
     "identify": "the held load (mass, CoG, F/T bias) from a recording's static poses",
+    "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
+    "samples": "write the sample recordings, a bag and a load file into a folder",
 }
 
 
