@@ -16,6 +16,7 @@ temporary sibling and renamed into place, so a failed export leaves nothing behi
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -108,7 +109,7 @@ def check_out(out: Path, folder: bool, force: bool) -> None:
         raise RecordingError(f"--out {out}: exists; pass --force to replace it")
 
 
-def write_atomically(out: Path, folder: bool, force: bool, write) -> Path:
+def write_atomically(out: Path, folder: bool, force: bool, write: Callable[[Path], None]) -> Path:
     """check_out, then write(target) on a path in a temporary sibling of `out`, renamed to
     `out` (recordings/output.py: a failure leaves nothing behind)."""
     out = Path(out)
