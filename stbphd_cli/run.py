@@ -14,7 +14,6 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from stbphd_cli import engine, results, sweep
 from stbphd_cli.config import SourceParams
@@ -22,6 +21,7 @@ from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.identify import apply_load
 from stbphd_cli.io import ParquetChunks, write_parquet
 from stbphd_cli.lock import Busy, DirLock
+from stbphd_cli.report.console import summary_table
 from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.sim.meat import mass_and_volume
@@ -33,19 +33,6 @@ log = logging.getLogger("stbphd")
 READINGS = ("reference", "reference_init", "compensation", "reweight")
 # Wall-clock columns: the only ones that differ between two runs of the same command.
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us", "cog_time_s")
-SHOWN = (
-    ("ospa_pct", "OSPA %"),
-    ("atcd_pct", "ATCD %"),
-    ("mean_error_cm", "d̄ cm"),
-    ("rmse_cm", "RMSE cm"),
-    ("track_loss", "loss frac"),
-    ("nees", "NEES"),
-    ("compensated_fraction", "comp frac"),
-    ("comp_time_s", "time s"),
-    ("tc_time_s", "TC time s"),
-    ("success", "success"),
-    ("peak_moment_nm", "peak moment N m"),
-)
 
 
 def job_keys(cfg: DictConfig, trial: int) -> dict:
@@ -172,20 +159,6 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
     return summary_df
 
 
-def summary_table(df: pd.DataFrame, title: str) -> Table:
-    table = Table(title=title)
-    table.add_column("metric")
-    table.add_column(f"mean ± std (N={len(df)})", justify="right")
-    for col, label in SHOWN:
-        v = df[col].to_numpy(dtype=float)
-        v = v[np.isfinite(v)]
-        if v.size:
-            table.add_row(label, f"{v.mean():.4g} ± {v.std(ddof=1) if v.size > 1 else 0:.2g}")
-        else:
-            table.add_row(label, "n/a (no ground truth)" if not df["has_truth"].any() else "n/a")
-    return table
-
-
 def task(cfg: DictConfig) -> None:
     """One Hydra job. In a multirun: skip it if already complete (unless force), report
     progress, and record a failure without stopping the sweep (unless fail_fast)."""
@@ -228,7 +201,5 @@ def _task(cfg: DictConfig, hc, out_dir: Path, overrides: list[str], multirun: bo
         return
     if multirun:
         sweep.write_status(out_dir, "ran", overrides)
-    keys = job_keys(cfg, 0)
-    title = f"{keys['filter']} · {keys['meat']} · loss={keys['loss']:g} · gamma={keys['gamma']:g}"
-    console.print(summary_table(df, title))
+    console.print(summary_table(df))
     log.info("wrote %s and %s", out_dir / "trials.parquet", out_dir / "summary.parquet")

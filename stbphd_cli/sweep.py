@@ -67,7 +67,7 @@ def read_statuses(sweep_dir: Path) -> list[dict]:
     out = []
     for p in sorted(sweep_dir.glob(f"*/{STATUS}")):
         try:
-            out.append(json.loads(p.read_text()))
+            out.append(json.loads(p.read_text()) | {"dir": str(p.parent)})
         except (OSError, json.JSONDecodeError):
             continue
     return out
@@ -90,10 +90,17 @@ def progress_line(sweep_dir: Path, num: int, overrides: list[str]) -> str:
 
 
 class SweepReport(Callback):
-    """Prints the sweep's totals and failed jobs at the end of a multirun."""
+    """Prints a table of the sweep's jobs (report.console.jobs_table), its totals and failed
+    jobs at the end of a multirun."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from rich.console import Console
+
+        from stbphd_cli.report.console import jobs_table
+
         statuses = read_statuses(Path(config.hydra.sweep.dir))
+        if statuses:
+            Console(stderr=True).print(jobs_table(statuses, str(config.hydra.sweep.dir)))
         c = counts(statuses)
         failed = [s for s in statuses if s["state"] == "failed"]
         FAILED[:] = [" ".join(s["overrides"]) for s in failed]

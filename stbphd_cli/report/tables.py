@@ -1,17 +1,23 @@
-"""The report's tables: runs (Parquet + .hydra/config.yaml) -> one summary frame -> per-table
-aggregation (mean, 95 % t-interval, N) -> the paper's values from data/paper_tables.csv
-beside ours. Reads only Parquet files and package data.
+"""The report's tables: runs (Parquet + .hydra/config.yaml) -> one summary frame -> tables.
+
+- Any runs: a table per sweep (the runs of one directory), one row per setting of the key
+  columns that vary across its runs, each metric under its Parquet name with its mean, sd,
+  the 95 % percentile-bootstrap interval of the mean and N (sweep_table).
+- The paper's Tables 3, 4, 5 and 7 from the runs tagged experiment=tableN, our values beside
+  the paper's (data/paper_tables.csv).
+
+Reads only Parquet files and package data.
 """
 
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from stbphd_cli.io import read_metadata
 
@@ -45,6 +51,13 @@ TABLE3_ROWS = [
     (f"Track ({i + 1})", f"sim_v{v}")
     for i, v in enumerate(("020", "025", "030", "035", "040", "045"))
 ]
+# Metrics that need no ground truth; those that need a judged grasp (a simulated truth).
+NO_TRUTH = ("loss_fraction", "compensated_fraction", "comp_time_s", "comp_time_per_step_us")
+NO_TRUTH += ("cog_time_s", "filter_mass_kg")
+GRADED = ("success", "tc_time_s", "peak_moment_nm", "friction_capacity_nm", "slipped")
+LEVEL = 0.95
+RESAMPLES = 4000
+SEED = 0
 
 
 @dataclass(frozen=True)
@@ -119,16 +132,115 @@ def load_summaries(runs: list[Run]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
-def mean_ci(values: np.ndarray) -> tuple[float, float, int]:
-    """Mean, half-width of the 95 % Student-t interval, N (finite values only)."""
+@dataclass(frozen=True)
+class Interval:
+    """A metric over trials (finite values only): mean, sd, the percentile-bootstrap
+    interval [lo, hi] of the mean (mean_band) and N; lo, hi, sd NaN for N < 2."""
+
+    mean: float
+    lo: float
+    hi: float
+    sd: float
+    n: int
+
+
+def mean_band(values: np.ndarray, level: float = LEVEL):
+    """Per column of values (N trials, ... columns; NaN: undefined): the mean over the
+    trials with a value, the percentile-bootstrap interval (lo, hi) of that mean at `level`
+    and the count n. The bootstrap: RESAMPLES resamples of the N trials with replacement,
+    each a multinomial count vector w, its mean sum_i w_i x_i / sum_i w_i over the trials
+    with a value (Efron & Tibshirani 1993, ch. 13); a fixed generator, so the same data give
+    the same interval. A percentile interval of a mean lies within [min, max] of the values,
+    so it never leaves the metric's range (OSPA >= 0, a rate in [0, 1]), unlike
+    mean +- t s / sqrt(n) on skewed data. lo, hi NaN where n < 2. Hand-written rather than
+    scipy.stats.bootstrap: that one cannot skip NaN within a resample."""
     v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    n = v.size
-    if n == 0:
-        return float("nan"), float("nan"), 0
-    if n == 1:
-        return float(v[0]), float("nan"), 1
-    return float(v.mean()), float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / np.sqrt(n)), n
+    shape, rows = v.shape[1:], v.shape[0]
+    v = v.reshape(rows, int(np.prod(shape)))
+    ok = np.isfinite(v)
+    x, n = np.where(ok, v, 0.0), ok.sum(axis=0)
+    lo = hi = np.full(v.shape[1], np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = x.sum(axis=0) / n
+        if rows and (n >= 2).any():
+            rng = np.random.default_rng(SEED)
+            w = rng.multinomial(rows, np.full(rows, 1.0 / rows), size=RESAMPLES).astype(float)
+            means = (w @ x) / (w @ ok)
+            a = 100 * (1 - level) / 2
+            with warnings.catch_warnings():  # a column without values: NaN, said by n
+                warnings.simplefilter("ignore", RuntimeWarning)
+                lo, hi = np.nanpercentile(means, [a, 100 - a], axis=0)
+    two = n >= 2
+    lo = np.where(two, np.fmin(lo, mean), np.nan)  # the interval holds the estimate
+    hi = np.where(two, np.fmax(hi, mean), np.nan)
+    return tuple(a.reshape(shape) for a in (mean, lo, hi, n))
+
+
+def interval(values: np.ndarray) -> Interval:
+    """The Interval of a metric's per-trial values (NaN ignored)."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v)]  # resample the trials that have a value
+    mean, lo, hi, n = (float(a) for a in mean_band(v))
+    sd = float(np.nanstd(v, ddof=1)) if n >= 2 else float("nan")
+    return Interval(mean if n else float("nan"), lo, hi, sd, int(n))
+
+
+def decimals(width: float) -> int | None:
+    """Decimal places that show `width` with two significant digits (None: no width)."""
+    if not np.isfinite(width) or width <= 0:
+        return None
+    return max(0, 1 - int(np.floor(np.log10(width))))
+
+
+def fmt_numbers(values: list[float], width: float) -> list[str]:
+    """Numbers to the precision of an interval's width or a spread (four significant
+    digits without one; significant digits where fixed point would need > 6 places)."""
+    d = decimals(width)
+    if d is None:
+        return [f"{v:.4g}" for v in values]
+    if d > 6:
+        return [f"{v:.3g}" for v in values]
+    return [f"{v:.{d}f}" for v in values]
+
+
+def fmt_interval(iv: Interval, missing: str = "n/a") -> str:
+    """`mean [lo, hi] (N=n)`; `mean (N=1, no interval)`; `missing` without values."""
+    if iv.n == 0:
+        return missing
+    if iv.n == 1:
+        return f"{fmt_numbers([iv.mean], float('nan'))[0]} (N=1, no interval)"
+    m, lo, hi = fmt_numbers([iv.mean, iv.lo, iv.hi], iv.hi - iv.lo)
+    return f"{m} [{lo}, {hi}] (N={iv.n})"
+
+
+def fmt_spread(mean: float, sd: float) -> str:
+    """`mean ± sd` to the precision of sd; `± 0` when sd is zero to rounding (identical
+    values: never `± 5.6e-20`)."""
+    if not np.isfinite(sd) or sd <= 1e-9 * max(abs(mean), 1e-300):
+        return f"{mean:.4g} ± 0"
+    m, s = fmt_numbers([mean, sd], sd)
+    return f"{m} ± {s}"
+
+
+def metric_values(df: pd.DataFrame, metric: str) -> np.ndarray:
+    """A metric's per-trial values as floats, NaN where it is undefined: the grasp outcome
+    (success, TC Time, ...) only where a grasp was judged (a simulated truth: peak moment
+    defined), so a recording's `success` is n/a, not 0."""
+    v = df[metric].to_numpy(dtype=float)
+    if metric in GRADED and "peak_moment_nm" in df:
+        v = np.where(np.isfinite(df["peak_moment_nm"].to_numpy(dtype=float)), v, np.nan)
+    return v
+
+
+def missing_reason(df: pd.DataFrame, metric: str) -> str:
+    """Why a metric has no value in these trials."""
+    if metric not in NO_TRUTH and "has_truth" in df and not df["has_truth"].any():
+        return "n/a (no ground truth)"
+    if metric in GRADED and not np.isfinite(df.get("peak_moment_nm", pd.Series([]))).any():
+        return "n/a (no grasp judged: a recording)"
+    if metric == "tc_time_s":
+        return "n/a (no successful grasp)"
+    return "n/a (undefined in every trial)"
 
 
 def paper_table() -> pd.DataFrame:
@@ -146,44 +258,37 @@ def paper_values(table: str) -> dict[tuple[str, str], float]:
     return {(r.row, r.metric): float(r.value) for r in p.itertuples()}
 
 
-def fmt(mean: float, ci: float, n: int, digits: int = 3) -> str:
-    if n == 0:
-        return "n/a: no runs"
-    if not np.isfinite(ci):
-        return f"{mean:.{digits}g} (N=1, no interval)"
-    return f"{mean:.{digits}g} ± {ci:.2g} (N={n})"
+def stat_columns(metric: str, iv: Interval) -> dict[str, float]:
+    """A metric's numeric columns: `metric` (the mean), `_sd`, `_lo`, `_hi` (the interval
+    of the mean), `_n`."""
+    return {
+        metric: iv.mean,
+        f"{metric}_sd": iv.sd,
+        f"{metric}_lo": iv.lo,
+        f"{metric}_hi": iv.hi,
+        f"{metric}_n": iv.n,
+    }
 
 
 def build_table(
-    rows: list[tuple[str, pd.DataFrame]],
-    metrics: list[str],
-    paper: dict,
-    missing: dict[str, str] | None = None,
+    rows: list[tuple[str, pd.DataFrame]], metrics: list[str], paper: dict
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Markdown-ready and numeric tables: for each row label and metric, the paper's value
-    beside ours. `missing` gives a reason per metric we cannot compute."""
-    missing = missing or {}
+    beside ours (mean [interval] (N)); numeric: stat_columns and `metric_paper`."""
     md, num = [], []
     for label, df in rows:
         m_row, n_row = {"row": label}, {"row": label}
         for metric in metrics:
+            name = METRICS.get(metric, metric)
             pv = paper.get((label, metric))
-            m_row[f"{METRICS.get(metric, metric)} paper"] = (
-                NOT_IN_PAPER if pv is None else f"{pv:g}"
-            )
-            n_row[f"{metric}_paper"] = np.nan if pv is None else pv
-            if metric in missing:
-                m_row[f"{METRICS.get(metric, metric)} ours"] = missing[metric]
-                mean, ci, n = np.nan, np.nan, 0
-            elif df.empty or metric not in df:
-                m_row[f"{METRICS.get(metric, metric)} ours"] = "n/a: no runs for this row"
-                mean, ci, n = np.nan, np.nan, 0
+            m_row[f"{name} paper"] = NOT_IN_PAPER if pv is None else f"{pv:g}"
+            if df.empty or metric not in df:
+                iv, why = interval(np.array([])), "n/a: no runs for this row"
             else:
-                mean, ci, n = mean_ci(df[metric].to_numpy())
-                m_row[f"{METRICS.get(metric, metric)} ours"] = (
-                    fmt(mean, ci, n) if n else "n/a: not available (no ground truth)"
-                )
-            n_row.update({f"{metric}_mean": mean, f"{metric}_ci95": ci, f"{metric}_n": n})
+                iv, why = interval(metric_values(df, metric)), missing_reason(df, metric)
+            m_row[f"{name} ours"] = fmt_interval(iv, why)
+            n_row.update(stat_columns(metric, iv))
+            n_row[f"{metric}_paper"] = np.nan if pv is None else pv
         md.append(m_row)
         num.append(n_row)
     return pd.DataFrame(md), pd.DataFrame(num)
