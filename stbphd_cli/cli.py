@@ -21,6 +21,7 @@ COMMANDS = {
     "report": "report",
     "reproduce": "reproduce",
     "identify": "identify",
+    "plot": "plot",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
@@ -28,6 +29,7 @@ SUMMARIES = {
     "report": "tables (Markdown, CSV), figures and claims from runs",
     "reproduce": "run the experiments of Tables 3-7, then the report",
     "identify": "the held load (mass, CoG, F/T bias) from a recording's static poses",
+    "plot": "figures of runs: error vs time, trajectories, a metric against a key",
 }
 
 
