@@ -14,8 +14,8 @@ trap 'rm -rf "$work"' EXIT
 "$work/venv/bin/python" -m pip install --quiet "$work"/dist/stbphd-*.whl
 cd "$work"
 mkdir elsewhere && cd elsewhere
-"$work/venv/bin/stbphd" run trials=2 progress=false hydra.run.dir=run
+"$work/venv/bin/stbphd" run experiment=table5 trials=2 progress=false hydra.run.dir=run
 "$work/venv/bin/stbphd" report run --out rep
-test -s rep/report.md && grep -q "paper" rep/table5.md
+test -s rep/report.md && grep -q "paper" rep/table5.md && test -s rep/sweep_run.csv
 "$work/venv/bin/stbphd" reproduce --help >/dev/null
 echo "wheel check: ok (installed $(ls "$work"/dist), ran run, report and reproduce --help outside the repo)"

@@ -362,3 +362,11 @@ def test_jobs_table_has_one_row_per_job(tmp_path):
     assert "every job: trials=4" in table.title
     ospa = pd.read_parquet(sw / "1" / "summary.parquet")["ospa_pct"].mean()
     assert cells(table, 4)[1] == f"{ospa:.4g}" and cells(table, 4)[2] == ""
+
+
+def test_one_run_given_alone_is_a_table_named_after_it(tmp_path):
+    sw = sweep_runs(tmp_path / "sw", values=(0.05,), filters=("kf",), n=3)
+    write_report([sw / "0"], tmp_path / "rep")
+    csv = pd.read_csv(tmp_path / "rep" / "sweep_0.csv")
+    want = pd.read_parquet(sw / "0" / "summary.parquet")["ospa_pct"].mean()
+    assert len(csv) == 1 and csv.loc[0, "filter"] == "kf" and csv.loc[0, "ospa_pct"] == want

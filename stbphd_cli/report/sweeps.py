@@ -126,14 +126,17 @@ def setting_label(setting: dict) -> str:
 def sweep_groups(df: pd.DataFrame, roots: list[Path]) -> list[tuple[str, pd.DataFrame]]:
     """The runs of each directory holding run directories (a Hydra sweep's directory holds
     its jobs), named by its path below the root it was found under (the root's own name for
-    the root, the directory's name outside every root), in file-name-safe characters."""
+    the root; a run given as a root by its own name), in file-name-safe characters."""
     roots = [Path(r).resolve() for r in roots]
     parents = df["run_dir"].map(lambda d: str(Path(d).resolve().parent))
     out, seen = [], set()
     for parent, g in df.groupby(parents, sort=True):
         p = Path(parent)
         root = next((r for r in roots if p == r or r in p.parents), None)
-        parts = (p.relative_to(root).parts or (root.name,)) if root else (p.name,)
+        if root is not None:
+            parts = p.relative_to(root).parts or (root.name,)
+        else:  # runs given themselves as roots: one is named by its own directory
+            parts = (Path(g["run_dir"].iloc[0]).name if g["run_dir"].nunique() == 1 else p.name,)
         name = re.sub(r"[^A-Za-z0-9.=-]+", "_", "_".join(parts)).strip("_") or "runs"
         base, i = name, 2
         while name in seen:
