@@ -15,9 +15,9 @@ trap 'rm -rf "$work"' EXIT
 "$work/venv/bin/python" -m pip install --quiet "$work"/dist/stbphd-*.whl
 cd "$work"
 mkdir elsewhere && cd elsewhere
-"$work/venv/bin/stbphd" run trials=2 progress=false hydra.run.dir=run
+"$work/venv/bin/stbphd" run experiment=table5 trials=2 progress=false hydra.run.dir=run
 "$work/venv/bin/stbphd" report run --out rep
-test -s rep/report.md && grep -q "paper" rep/table5.md
+test -s rep/report.md && grep -q "paper" rep/table5.md && test -s rep/sweep_run.csv
 "$work/venv/bin/stbphd" reproduce --help >/dev/null
 "$work/venv/bin/stbphd" samples --out s >/dev/null   # the sample data ship in the wheel
 "$work/venv/bin/stbphd" run source=recording recording.path=s/synthetic_grasp.csv load=s/load.yaml \

@@ -23,6 +23,7 @@ COMMANDS = {
     "identify": "identify",
     "view": "view",
     "samples": "samples",
+    "plot": "plot",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
@@ -32,6 +33,7 @@ SUMMARIES = {
     "identify": "the held load (mass, CoG, F/T bias) from a recording's static poses",
     "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
     "samples": "write the sample recordings, a bag and a load file into a folder",
+    "plot": "figures of runs: error vs time, trajectories, a metric against a key",
 }
 
 
