@@ -28,8 +28,7 @@ knob: null        # which world knob a run varies (set by conf/mismatch/ presets
 T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials
-engine: auto      # auto | batched | per_trial: how the trials run (the same numbers)
-chunk: 1024       # trials per batch of the batched engine
+chunk: 1024       # trials a chunk (any chunk gives the same numbers; bounds the memory)
 force: false      # multirun: re-run jobs whose outputs are already complete
 fail_fast: false  # multirun: stop at the first failed job (default: run the rest, report it)
 

@@ -27,7 +27,7 @@ from stbphd_cli.sim.dropout import DropoutParams
 from stbphd_cli.sim.gripper import GripperParams
 from stbphd_cli.sim.meat import MeatParams
 from stbphd_cli.sim.sensors import SensorParams
-from stbphd_cli.sim.world import WorldParams, is_ideal
+from stbphd_cli.sim.world import WorldParams
 
 AUTO = "auto"  # mass=auto: the filters are not told the mass (trial.online_mass)
 
@@ -92,13 +92,9 @@ class RunSchema:
     progress: bool = True
     tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
     knob: Optional[str] = None  # the world knob a run varies, "name=value" (conf/mismatch/)
-    engine: str = param(
-        "auto",
-        choices=("auto", "batched", "per_trial"),
-        doc="auto: the batched engine where it applies (engine.supports), else trial by trial; "
-        "the numbers are the same",
+    chunk: int = param(
+        1024, ge=1, le=65536, doc="trials a chunk (the same numbers for any chunk; memory)"
     )
-    chunk: int = param(1024, ge=1, doc="trials per batch of the engine (memory ~ 60 kB a trial)")
     force: bool = False  # re-run sweep jobs that are already complete
     fail_fast: bool = False  # stop a sweep at its first failed job
 
@@ -152,7 +148,7 @@ def memory_estimate(cfg: DictConfig) -> tuple[float, str]:
     rows (~1 kB a trial), the particles of a particle filter, and a mesh's factorisation
     (~20 kB a node, a generous bound for a sparse Cholesky of 3 dof a node)."""
     n, trials = steps_of(cfg), int(cfg.trials)
-    B = min(trials, int(cfg.chunk)) if cfg.engine != "per_trial" else 1
+    B = min(trials, int(cfg.chunk))
     clutter = float(cfg.sensor.clutter_rate)
     parts = {
         "steps": B * n * (1500.0 + 100.0 * clutter),
@@ -222,7 +218,7 @@ def validate(cfg: DictConfig) -> list[str]:
         if not key and errors:  # a bad shorthand: the sections it feeds would only repeat it
             return errors
     errors += derived_checks(cfg)
-    if cfg.source.name == "recording" and not is_ideal(resolve_section(cfg, "world")):
+    if cfg.source.name == "recording" and cfg.world.name != "ideal":
         errors.append(
             f"world={cfg.world.name}: a recording is its own world; the world knobs "
             "apply to the simulator (use world=ideal with source=recording)"

@@ -50,6 +50,20 @@ STREAM = {
     "dropout": 14,
     "filter.prior": 15,
     "filter.particles": 16,
+    "meat.composition": 17,
+    "world.ft_gain": 18,
+    "world.gripper": 19,
+    "world.ft_noise": 20,
+    "world.ft_drift": 21,
+    "world.camera_noise": 22,
+    "world.camera_t": 23,
+    "world.camera_phase": 24,
+    "world.detect": 25,
+    "world.weighing": 26,
+    "world.scale": 27,
+    "world.volume": 28,
+    "sensor.camera_prior": 29,
+    "dynamics.disturbance_f": 30,
 }
 
 
@@ -180,6 +194,24 @@ def _fill(b0, b1, k0, k1, trials, strm, kind, param, out):
                     out[b, j] = gamma_draw(k0, k1, t, strm, j, param[b])
                 else:
                     out[b, j] = poisson_draw(k0, k1, t, strm, j, param[b])
+
+
+@njit(cache=True, nogil=True)
+def _bits(k0, k1, trials, strm, out):
+    zero = np.uint64(0)
+    for b in range(trials.size):
+        a0, a1, _, _ = philox(k0, k1, zero, zero, np.uint64(strm), np.uint64(trials[b]))
+        out[b] = (a0 << _S32) | a1
+
+
+def bits64(seed: int, trials, name: str) -> np.ndarray:
+    """One uniformly random 64-bit word (B,) uint64 per trial of stream `name` (a seed of
+    the trial's own, e.g. a particle filter's key)."""
+    trials = np.ascontiguousarray(trials, dtype=np.int64)
+    out = np.empty(trials.size, dtype=np.uint64)
+    k0, k1 = key(seed)
+    _bits(k0, k1, trials, np.int64(stream(name)), out)
+    return out
 
 
 def _draw(seed, trials, name, shape, kind, param=None) -> np.ndarray:

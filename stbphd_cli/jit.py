@@ -9,6 +9,7 @@ last axis; tested against them for many lengths).
 from __future__ import annotations
 
 import functools
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -75,20 +76,35 @@ def threads() -> int:
 BLOCKS_PER_THREAD = 4
 
 
-def on_threads(kernel, B: int, *args) -> None:
+def on_threads(kernel, B: int, *args, timed: bool = False) -> np.ndarray | None:
     """kernel(b0, b1, *args) on contiguous blocks of the B trials, BLOCKS_PER_THREAD blocks
     per thread taken from one queue (the kernels release the GIL and write only their own
     trials' rows). Small blocks rather than one slice a thread: when another process holds
-    a core, the thread sharing it takes fewer blocks instead of making the others wait."""
+    a core, the thread sharing it takes fewer blocks instead of making the others wait.
+    timed: one call per trial instead, each timed (perf_counter), returning the seconds of
+    every trial (B,) -- a trial's own time, whatever else ran in its chunk."""
     n = min(threads(), B)
+    seconds = np.zeros(B) if timed else None
     if n <= 1:
-        kernel(0, B, *args)
-        return
+        _run_block(kernel, 0, B, args, seconds)
+        return seconds
     edges = np.unique(np.linspace(0, B, n * BLOCKS_PER_THREAD + 1).astype(np.int64))
     blocks = zip(edges[:-1], edges[1:], strict=True)
-    jobs = [_pool(n).submit(kernel, a, b, *args) for a, b in blocks]
+    jobs = [_pool(n).submit(_run_block, kernel, a, b, args, seconds) for a, b in blocks]
     for job in jobs:
         job.result()
+    return seconds
+
+
+def _run_block(kernel, b0: int, b1: int, args: tuple, seconds: np.ndarray | None) -> None:
+    if seconds is None:
+        kernel(b0, b1, *args)
+        return
+    clock = time.perf_counter
+    for b in range(b0, b1):
+        t0 = clock()
+        kernel(b, b + 1, *args)
+        seconds[b] = clock() - t0
 
 
 @functools.cache

@@ -1,6 +1,5 @@
 """What a trial writes: its per-step rows and its summary values, computed from arrays of B
-trials at once. The per-trial loop (trial.py) and the batched engine (engine.py) both end
-here, so a trial's Parquet data is the same whichever ran it.
+trials at once (the pipeline's chunk, pipeline/chunk.py).
 
 Data flow: a stage's outputs -> TrialArrays (leading trial axis) -> score (metrics, grasp
 outcome, the trial's own figures) -> step_columns / summary_columns -> Parquet (run.py).
@@ -8,14 +7,13 @@ outcome, the trial's own figures) -> step_columns / summary_columns -> Parquet (
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from stbphd_cli.filters import Trace
 from stbphd_cli.scoring import grasp, metrics
 from stbphd_cli.scoring.kernels import grouped_means, nan_means
-from stbphd_cli.streams import MeasurementBatch, Measurements, Truth
+from stbphd_cli.streams import MeasurementBatch
 from stbphd_cli.units import from_cm, to_cm
 
 PRIOR_KEYS = ("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s")
@@ -56,53 +54,11 @@ class TrialArrays:
     tilts: np.ndarray
     rates: np.ndarray
     graded: bool
+    columns: dict = field(default_factory=dict)  # per-trial summary columns (B,) each
 
     @property
     def size(self) -> int:
         return int(self.trial.shape[0])
-
-
-def from_trial(
-    trial: int,
-    truth: Truth,
-    meas: Measurements,
-    trace: Trace,
-    m0: np.ndarray,
-    filter_mass: float,
-    cog_seconds: float,
-    tilts: np.ndarray,
-    rates: np.ndarray,
-    graded: bool,
-) -> TrialArrays:
-    """One trial's outputs as TrialArrays of one."""
-    one = np.array
-    return TrialArrays(
-        one([trial]),
-        truth.t[None],
-        truth.cog[None],
-        truth.vel[None],
-        truth.grip[None],
-        truth.grip_vel[None],
-        truth.force[None],
-        truth.torque[None],
-        one([truth.mass]),
-        one([truth.volume]),
-        truth.claws[None],
-        MeasurementBatch.of(meas),
-        trace.est[None],
-        trace.n_est[None],
-        trace.est_cov[None],
-        trace.kl[None],
-        trace.compensated[None],
-        trace.ref[None],
-        one([trace.seconds]),
-        m0[None],
-        one([filter_mass]),
-        one([cog_seconds]),
-        tilts[None],
-        rates[None],
-        graded,
-    )
 
 
 def concat(parts: list[TrialArrays]) -> TrialArrays:
@@ -125,6 +81,8 @@ def concat(parts: list[TrialArrays]) -> TrialArrays:
             out[f.name] = np.concatenate([widen(v) for v in vals])
         elif f.name == "graded":
             out[f.name] = vals[0]
+        elif f.name == "columns":
+            out[f.name] = {k: np.concatenate([v[k] for v in vals]) for k in vals[0]}
         else:
             out[f.name] = np.concatenate(vals)
     return TrialArrays(**out)
@@ -252,5 +210,6 @@ def summary_columns(keys: dict, a: TrialArrays, summary: dict) -> dict[str, np.n
     for k, v in keys.items():
         out[k] = np.array([v] * B, dtype=object) if isinstance(v, str) else np.full(B, v)
     out["trial"] = a.trial
+    out.update(a.columns)
     out.update(summary)
     return out

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import os
+import sys
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -15,18 +16,16 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from stbphd_cli import engine, results, sweep
+from stbphd_cli import __version__, results, sweep
 from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
 from stbphd_cli.identify import apply_load
 from stbphd_cli.io import ParquetChunks, write_parquet
 from stbphd_cli.lock import Busy, DirLock
+from stbphd_cli.pipeline import Job, prepare, resolve, run_chunk, with_filter
 from stbphd_cli.report.console import summary_table
-from stbphd_cli.sim.controller import ControllerParams
 from stbphd_cli.sim.dropout import stationary_loss
-from stbphd_cli.sim.meat import mass_and_volume
 from stbphd_cli.threads import JOBS_ENV, cores, small_dense
-from stbphd_cli.trial import TrialSpec, resolve, run_trial, trial_arrays
 
 log = logging.getLogger("stbphd")
 
@@ -36,12 +35,14 @@ READINGS = ("reference", "reference_init", "compensation", "reweight")
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us", "cog_time_s")
 
 
-def job_keys(cfg: DictConfig, trial: int) -> dict:
-    """The key columns of a trial's rows: what the run used, read from the resolved group
+def job_keys(cfg: DictConfig, job: Job) -> dict:
+    """The key columns of a job's rows: what the run used, read from the resolved group
     configs (never from a shorthand a group-level override can bypass). loss: the dropout
-    scenario's stationary loss rate (0 for `none`); gamma: the filter's own (NaN for a filter
-    without one); mass: the cut's mass (the override, the preset, or rho0 * volume); world
-    and the filter's prediction; STB-PHD's readings of Algorithm 1 ("" for other filters)."""
+    scenario's stationary loss rate (0 for `none`, the burst channel's realised rate); gamma:
+    the filter's own (NaN for a filter without one); mass: the cut's mass (the override,
+    the preset, or rho0 * volume); world and the filter's prediction; STB-PHD's readings of
+    Algorithm 1 ("" for other filters); oracle_reference: whether the reference started from
+    the true state (reference_init: known, an oracle)."""
     fc = cfg.filter
     return {
         "filter": fc.name,
@@ -52,86 +53,75 @@ def job_keys(cfg: DictConfig, trial: int) -> dict:
         "dropout": cfg.dropout.name,
         "sensor": cfg.sensor.name,
         "controller": cfg.controller.name,
-        "loss": stationary_loss(cfg.dropout),
-        "mass": mass_and_volume(cfg.meat)[0],
+        "loss": stationary_loss(job.spec.dropout),
+        "mass": job.mass,
         "gamma": float(fc.gamma) if "gamma" in fc else float("nan"),
         "seed": int(cfg.seed),
-        "trial": trial,
         "tag": cfg.tag or "",
         "knob": cfg.knob or "",
         "world": cfg.world.name,
         "prediction": str(fc.get("prediction", "force")),
         **{k: str(fc.get(k, "")) for k in READINGS},
+        "extract": str(fc.get("extract", "")),
+        "mass_source": str(cfg.world.mass_source),
+        "oracle_reference": job.oracle_reference,
     }
 
 
-def warm_up(spec: TrialSpec, job=None) -> None:
-    """One throw-away trial of the job's filter, scored: it loads the compiled kernels, so
-    that no timed trial includes JIT loading. It runs on the cheap point-mass simulator
-    whatever the job's dynamics or source (the filter's kernels are the same), with a zero
-    KL threshold so that STB-PHD's compensation path runs too; through the engine when the
-    job uses it. On a cold cache the engine's filter compiles in a second process
-    (engine.compile_filter) while this one compiles the simulator and the metrics."""
-    cache = os.environ.get("NUMBA_CACHE_DIR")
-    cold = bool(cache) and not any(Path(cache).rglob("*.nbi"))
-    if cold:
-        log.info("first use of this version: numba compiles the kernels (~12 s, cached after)")
-    if job is not None:
-        first = np.array([0])
-        if cold:
-            helper = engine.compile_filter_elsewhere(spec)
-            results.score(
-                engine.run_chunk(job, first, engine.no_filter), spec.tau, spec.metrics, spec.grasp
-            )
-            helper.wait()
-        results.score(engine.run_chunk(job, first), spec.tau, spec.metrics, spec.grasp)
+WARMED: set = set()  # the (filter, backend, world) kernels this process has run once
+
+
+def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
+    """One throw-away trial through the job's kernels before any trial is timed, so that no
+    trial's time includes compiling or loading them (docs/metrics.md): on the point-mass
+    open loop with the job's filter, world and sensors (the kernels the other sources and
+    the closed loop share), STB-PHD with a zero KL threshold so that its compensation path
+    runs too. Once per process for a filter, backend and world: a sweep's later jobs skip
+    it. The first use on a machine compiles the kernels; that is said on stderr."""
+    spec = job.spec
+    key = (spec.filter.name, spec.dynamics.name, spec.world.name, type(job.controller).__name__)
+    if key in WARMED:
         return
-    filt = spec.filter
-    if hasattr(filt, "kl_threshold"):
-        filt = dataclasses.replace(filt, kl_threshold=0.0)
-    run_trial(
-        dataclasses.replace(
-            spec,
-            dynamics=PointMassParams(),
-            source=SourceParams("simulator"),
-            controller=ControllerParams(name="none"),
-            filter=filt,
-        ),
-        0,
+    cache = os.environ.get("NUMBA_CACHE_DIR")
+    if cache and not any(Path(cache).rglob("*.nbi")):
+        print(
+            f"stbphd: first use of stbphd {__version__} here: numba compiles its kernels "
+            f"(~40 s, once; cached in {cache})",
+            file=sys.stderr,
+            flush=True,
+        )
+    has_kl = "kl_threshold" in {f.name for f in fields(spec.filter)}
+    changes = {"kl_threshold": 0.0} if has_kl else {}
+    warm = replace(
+        with_filter(spec, **changes),
+        dynamics=PointMassParams(),
+        source=SourceParams("simulator"),
+        T=max(2 * spec.tau, min(spec.T, 10 * spec.tau)),
     )
+    wjob = prepare(warm)
+    arrays = run_chunk(wjob, np.array([0]))
+    results.score(arrays, warm.tau, warm.metrics, warm.grasp)
+    if job.closed:  # the closed loop's own Python paths (no kernel of its own)
+        arrays = run_chunk(replace(wjob, controller=job.controller), np.array([0]))
+    WARMED.add(key)
 
 
-def choose_engine(cfg: DictConfig, spec: TrialSpec):
-    """The engine's Job if this job runs batched (engine=auto where it applies, or
-    engine=batched, which refuses a job it cannot run), else None."""
-    why = engine.supports(spec)
-    if cfg.engine == "per_trial":
-        return None
-    if why is not None:
-        if cfg.engine == "batched":
-            raise ValueError(f"engine=batched cannot run this job: {why}")
-        log.info("trial by trial: %s", why)
-        return None
-    return engine.prepare(spec)
-
-
-def chunks(n: int, size: int, job) -> list[np.ndarray]:
-    """The trial numbers in chunks: of `size` for the engine, of one trial otherwise."""
-    step = size if job is not None else 1
-    return [np.arange(i, min(n, i + step)) for i in range(0, n, step)]
+def chunks(n: int, size: int) -> list[np.ndarray]:
+    """The trial numbers in chunks of `size`."""
+    return [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
 
 
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
     """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary.
-    Trials run in chunks (batched, or one by one) and trials.parquet is written chunk by
-    chunk, so memory stays bounded for any trial count."""
+    Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
+    so memory stays bounded for any trial count."""
     console = console or Console(stderr=True)
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), sweep.job_hash(cfg)
-    spec = resolve(cfg)
-    job = choose_engine(cfg, spec)
-    warm_up(spec, job)
-    keys = job_keys(cfg, 0)
-    tau = float(spec.tau)
+    job = prepare(resolve(cfg))
+    with small_dense():  # a trial's algebra is small: one BLAS thread (threads.py)
+        warm_up(job, cfg)
+    keys = job_keys(cfg, job)
+    spec = job.spec
     summaries = []
     with (
         Progress(
@@ -144,15 +134,12 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
             transient=True,
         ) as bar,
         ParquetChunks(out_dir / "trials.parquet", config_yaml, digest) as steps,
-        small_dense(),  # a trial's algebra is small: one BLAS thread (threads.py)
+        small_dense(),
     ):
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
-        for trials in chunks(int(cfg.trials), int(cfg.chunk), job):
-            if job is not None:
-                arrays = engine.run_chunk(job, trials)
-            else:
-                arrays = results.concat([trial_arrays(spec, int(t))[0] for t in trials])
-            summary, per_step = results.score(arrays, tau, spec.metrics, spec.grasp)
+        for trials in chunks(int(cfg.trials), int(cfg.chunk)):
+            arrays = run_chunk(job, trials)
+            summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
             steps.write(pd.DataFrame(results.step_columns(arrays, per_step)))
             summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
             bar.advance(task, len(trials))

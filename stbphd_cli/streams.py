@@ -124,6 +124,26 @@ class MeasurementBatch:
         )
 
     @staticmethod
+    def join_steps(steps: list["MeasurementBatch"]) -> "MeasurementBatch":
+        """The streams of B trials from batches of the same trials over consecutive steps
+        (the closed loop's, one step each), trial by trial in the flat layout."""
+        n_obs = np.concatenate([b.n_obs for b in steps], axis=1)  # (B, N)
+        src = np.concatenate([b.off[:, :-1] for b in steps], axis=1)  # each step's first row
+        base = np.cumsum([0] + [b.obs.shape[0] for b in steps[:-1]])
+        src = src + np.repeat(base, [b.n_obs.shape[1] for b in steps])[None, :]
+        flat = n_obs.ravel()
+        off = np.concatenate([[0], np.cumsum(flat)]).astype(np.int64)
+        rank = np.arange(off[-1]) - np.repeat(off[:-1], flat)
+        obs_all = np.concatenate([b.obs for b in steps]) if steps else np.zeros((0, 3))
+        obs = obs_all[np.repeat(src.ravel(), flat) + rank]
+        B, N = n_obs.shape
+        offsets = np.concatenate([off[:-1].reshape(B, N), off[1:].reshape(B, N)[:, -1:]], axis=1)
+        cat = lambda name: np.concatenate([getattr(b, name) for b in steps], axis=1)  # noqa: E731
+        return MeasurementBatch(
+            cat("force"), cat("torque"), obs, offsets, cat("available"), cat("detected")
+        )
+
+    @staticmethod
     def concat(batches: list["MeasurementBatch"]) -> "MeasurementBatch":
         """The trials of several batches, in order, as one batch."""
         base = np.cumsum([0] + [b.obs.shape[0] for b in batches[:-1]])

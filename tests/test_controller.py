@@ -3,23 +3,29 @@
 import numpy as np
 import pytest
 
+from stbphd_cli.pipeline import prepare, resolve
+from stbphd_cli.pipeline.single import run_trial
+from stbphd_cli.pipeline.truth import bodies
 from stbphd_cli.registry import CONTROLLERS
 from stbphd_cli.scoring import grasp
 from stbphd_cli.sim.controller import Command
-from stbphd_cli.sim.scenario import setup, trial_rngs
-from stbphd_cli.trial import run_trial
 
 
 def loop(cfg, estimate_of):
     """Point-mass grasp under posture control fed estimate_of(true CoG): the moment series."""
-    meat, plan, be = setup(cfg, trial_rngs(0, 0))
+    job = prepare(resolve(cfg))
+    b = bodies(job, np.array([0]))
+    body, plan, meat = b.body, b.plan, b.cuts[0]
     ctrl = CONTROLLERS.get("posture").build(cfg.controller, float(cfg.tau))
-    s, cmd, moments, offsets = be.init(plan), Command(np.zeros(2), np.zeros(2)), [], []
+    fine, extra = body.fine_arrays("cog")
+    state = body.start()
+    cmd, moments, offsets = Command(np.zeros(2), np.zeros(2)), [], []
     for k in range(plan.t.size - 1):
-        s = be.step(s, plan, cmd.tilt)
-        cmd = ctrl.step(cmd.tilt, estimate_of(s.r), plan.p[k + 1])
-        moments.append(grasp.moment_imbalance(s.r[None], plan.p[k + 1][None], meat.mass)[0])
-        offsets.append(s.r - plan.p[k + 1])
+        body.advance(state, fine, extra, k, k + 1, cmd.tilt[None], "cog")
+        r, p = state[0][0], plan.p[0, k + 1]
+        cmd = ctrl.step(cmd.tilt, estimate_of(r), p)
+        moments.append(grasp.moment_imbalance(r[None], p[None], meat.mass)[0])
+        offsets.append(r - p)
     return np.array(moments), np.array(offsets), meat
 
 
@@ -30,7 +36,7 @@ def calm(make_cfg):
 
 def test_true_cog_drives_the_moment_below_threshold_in_bounded_time(calm):
     moments, _, meat = loop(calm, lambda r: r)
-    thr = meat.mass * 9.81 * 0.002  # a 2 mm offset, far below the 1.4 cm it starts from
+    thr = meat.mass * 9.81 * 0.001  # a 1 mm offset, far below the ~6 mm it starts from
     assert moments[0] > 5 * thr
     k = np.flatnonzero(moments < thr)[0]
     assert k * 0.05 < 2.0 and (moments[k:] < thr).all()
@@ -70,37 +76,17 @@ def test_correction_uses_only_the_estimate_and_the_gripper_pose(make_cfg):
     cfg = make_cfg("controller=posture", "loss=0.1")
     truth, meas, trace, summary, per_step = run_trial(cfg, 0)
     ctrl = CONTROLLERS.get("posture").build(cfg.controller, float(cfg.tau))
-    tilt = np.zeros(2)
+    tilt = prev = np.zeros(2)
     for k in range(meas.available.size):
         est = trace.first[k] if trace.n_est[k] else None
         tilt = ctrl.step(tilt, est, truth.grip[k + 1]).tilt
+        e = np.full((1, 3), np.nan) if est is None else est[None]
+        batch = ctrl.step_batch(prev[None], e, truth.grip[k + 1][None])
+        np.testing.assert_array_equal(batch.tilt[0], tilt)  # the chunk's controller is step's
+        prev = tilt
         np.testing.assert_array_equal(
             np.degrees(tilt), [per_step["tilt_x_deg"][k], per_step["tilt_y_deg"][k]]
         )
-
-
-def test_closed_loop_with_no_correction_is_the_open_loop_run(make_cfg):
-    """The closed-loop driver with `none` reproduces the one-way pipeline exactly."""
-    from stbphd_cli.filters import collect
-    from stbphd_cli.sim.closed_loop import run_closed_loop
-    from stbphd_cli.sim.controller import NoCorrection
-    from stbphd_cli.trial import build_filter, prior_at
-
-    cfg = make_cfg("loss=0.1", "sensor.clutter_rate=0.5")
-    a = run_trial(cfg, 2)
-    rngs = trial_rngs(0, 2)
-    filt, model = build_filter(cfg, a[0].mass)
-    truth, meas, outs, _, _, _ = run_closed_loop(
-        cfg,
-        rngs,
-        filt,
-        model.mass,
-        NoCorrection(),
-        lambda r, v: prior_at(cfg, r, v, rngs["filter"]),
-    )
-    trace = collect(outs)
-    np.testing.assert_array_equal(truth.cog, a[0].cog)
-    np.testing.assert_array_equal(np.nan_to_num(trace.est), np.nan_to_num(a[2].est))
 
 
 def test_posture_correction_improves_the_grasp(make_cfg):

@@ -1,19 +1,26 @@
 """FEM body: the physics invariants (issue 3, first part)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from stbphd_cli.dynamics.fem import Fem
+from stbphd_cli.pipeline import prepare, resolve
+from stbphd_cli.pipeline.single import run_trial
+from stbphd_cli.pipeline.truth import bodies, simulate
 from stbphd_cli.sim.meat import build_meat
-from stbphd_cli.sim.scenario import integrate, setup, trial_rngs
-from stbphd_cli.trial import run_trial
 from stbphd_cli.units import GRAVITY
 
 
-def fem_truth(make_cfg, *ov):
-    cfg = make_cfg("dynamics=fem", *ov)
-    meat, plan, backend = setup(cfg, trial_rngs(0, 0))
-    return backend, integrate(backend, plan, meat), plan
+def fem_truth(make_cfg, *ov, trial=0):
+    """Trial `trial`'s FEM body, its open-loop truth (per-trial arrays) and its plan."""
+    job = prepare(resolve(make_cfg("dynamics=fem", *ov)))
+    t, b = simulate(job, np.array([trial]))
+    truth = SimpleNamespace(
+        cog=t.cog[0], vel=t.vel[0], force=t.force[0], torque=t.torque[0], mass=t.mass[0]
+    )
+    return b.body.bodies[0], truth, b.body.plans[0]
 
 
 def test_momentum_balance_every_step(make_cfg):
@@ -110,7 +117,7 @@ def test_uniaxial_stiffness_matches_E(make_cfg, name):
     from stbphd_cli.dynamics.fem import Lattice
 
     cfg = make_cfg("dynamics=" + name)
-    meat = build_meat(cfg.meat, trial_rngs(0, 0)["meat"])
+    meat = build_meat(resolve(cfg).meat, 0, 0)
     cls = Fem if name == "fem" else Lattice
     assert uniaxial_modulus(cls, meat) == pytest.approx(meat.E, rel=0.10)
 
@@ -152,7 +159,7 @@ def hanging_column_sag(n_side: int, n_len: int, meat, L=0.3, a=0.05):
 def test_hanging_column_sag_matches_rho_g_L2_over_2E_and_converges(make_cfg):
     """delta = rho g L^2 / (2E) for a bar under its own weight (1-D theory; the clamped top
     restrains the Poisson contraction there, so 3-D differs by a few per cent)."""
-    meat = build_meat(make_cfg().meat, trial_rngs(0, 0)["meat"])
+    meat = build_meat(resolve(make_cfg()).meat, 0, 0)
     errs = []
     for n_len in (4, 7, 13):
         sag, theory = hanging_column_sag(3, n_len, meat)
@@ -163,7 +170,7 @@ def test_hanging_column_sag_matches_rho_g_L2_over_2E_and_converges(make_cfg):
 
 def test_stiffness_is_cached_and_reused(make_cfg, tmp_path):
     cfg = make_cfg("dynamics=fem", f"dynamics.cache_dir={tmp_path}")
-    meat = build_meat(cfg.meat, trial_rngs(0, 0)["meat"])
+    meat = build_meat(resolve(cfg).meat, 0, 0)
     from stbphd_cli.dynamics.fem import box_mesh
 
     mesh = box_mesh(meat.dims, meat.centre0, 5)
@@ -279,7 +286,8 @@ def test_claws_stay_nominal_unless_they_move(make_cfg):
     KKc = {}
     for move in ("false", "true"):
         cfg = make_cfg("dynamics=fem", "dynamics.nodes=7", f"dynamics.move_claws={move}")
-        KKc[move] = [setup(cfg, trial_rngs(0, t))[2].body.KKc for t in (0, 1)]
+        job = prepare(resolve(cfg))
+        KKc[move] = [bodies(job, np.array([t])).body.bodies[0].body.KKc for t in (0, 1)]
     assert (KKc["false"][0] != KKc["false"][1]).nnz == 0
     assert (KKc["true"][0] != KKc["true"][1]).nnz > 0
 
@@ -290,7 +298,7 @@ def test_scattered_element_stiffness_equals_scikit_fem_assembly(make_cfg):
 
     from stbphd_cli.dynamics.fem import box_mesh
 
-    meat = build_meat(make_cfg().meat, trial_rngs(0, 0)["meat"])
+    meat = build_meat(resolve(make_cfg()).meat, 0, 0)
     mesh = box_mesh(np.array([0.3, 0.2, 0.1]), np.array([0.1, 0.2, 0.3]), 5)
     K, _ = Fem.stiffness(mesh, meat)
     ref = asm(
@@ -319,7 +327,7 @@ def test_irregular_cut_runs_and_keeps_the_invariants(make_cfg):
 def test_blob_volume_matches_the_spec(make_cfg):
     from stbphd_cli.dynamics.fem import body_mesh
 
-    meat = build_meat(make_cfg("meat.shape=blob").meat, trial_rngs(0, 3)["meat"])
+    meat = build_meat(resolve(make_cfg("meat.shape=blob")).meat, 0, 3)
     mesh = body_mesh(meat, 0, 0.01)
     X = mesh.p.T
     cell = X[mesh.t[:, 0]]
@@ -332,7 +340,7 @@ def test_element_count_grows_with_volume_at_fixed_element_size(make_cfg):
 
     counts = []
     for preset in ("sim_v020", "sim_v030", "sim_v045"):
-        meat = build_meat(make_cfg(f"meat={preset}").meat, trial_rngs(0, 0)["meat"])
+        meat = build_meat(resolve(make_cfg(f"meat={preset}")).meat, 0, 0)
         counts.append(body_mesh(meat, 0, 0.02).t.shape[1])
     assert counts[0] < counts[1] < counts[2]
     # ~ proportional to volume (0.02 : 0.03 : 0.045), up to the rounding of the grid.

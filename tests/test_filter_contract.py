@@ -9,12 +9,10 @@ from filterpy.kalman import KalmanFilter
 from scipy.stats import multivariate_normal
 
 from stbphd_cli.filters import FilterBase, run_filter
+from stbphd_cli.pipeline.single import trial_inputs
 from stbphd_cli.plugins import load_plugins
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.sim.scenario import simulate, trial_rngs
-from stbphd_cli.sim.sensors import sense
 from stbphd_cli.streams import control_input
-from stbphd_cli.trial import build_filter, prior
 
 load_plugins()
 ALL = FILTERS.names()
@@ -22,12 +20,8 @@ ALL = FILTERS.names()
 
 def setup(make_cfg, name, *ov, trial=0):
     cfg = make_cfg(f"filter={name}", *ov)
-    rngs = trial_rngs(0, trial)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
-    return cfg, truth, meas, filt, model, m0, P0, rngs
+    i = trial_inputs(cfg, trial)
+    return cfg, i.truth, i.meas, i.filt, i.model, i.m0, i.P0, None
 
 
 CLEAN = ("loss=0.2", "sensor.p_detect=1.0", "sensor.clutter_rate=0")

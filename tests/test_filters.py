@@ -8,19 +8,14 @@ from hypothesis import strategies as st
 
 from stbphd_cli.filters import run_filter
 from stbphd_cli.filters.stb_phd import compensation_covariance
-from stbphd_cli.sim.scenario import simulate, trial_rngs
-from stbphd_cli.sim.sensors import sense
+from stbphd_cli.pipeline import build_filter
+from stbphd_cli.pipeline.single import run_trial, trial_inputs
 from stbphd_cli.streams import control_input
-from stbphd_cli.trial import build_filter, prior, run_trial
 
 
 def scenario(cfg, trial=0):
-    rngs = trial_rngs(int(cfg.seed), trial)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
-    return truth, meas, filt, model, m0, P0
+    i = trial_inputs(cfg, trial)
+    return i.truth, i.meas, i.filt, i.model, i.m0, i.P0
 
 
 def test_lost_step_holds_control_and_inflates(make_cfg):

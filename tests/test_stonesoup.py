@@ -15,9 +15,6 @@ from stonesoup.types.state import State  # noqa: E402
 from stbphd_cli.crosscheck import stonesoup_gm_phd  # noqa: E402
 from stbphd_cli.filters import run_filter  # noqa: E402
 from stbphd_cli.scoring.metrics import gospa  # noqa: E402
-from stbphd_cli.sim.scenario import simulate, trial_rngs  # noqa: E402
-from stbphd_cli.sim.sensors import sense  # noqa: E402
-from stbphd_cli.trial import build_filter, prior  # noqa: E402
 
 
 @pytest.mark.parametrize("cap_weights, tol", [(False, 1e-6), (True, 1e-5)])
@@ -31,11 +28,8 @@ def test_gm_phd_matches_stone_soup(make_cfg, clutter, cap_weights, tol):
     cfg = make_cfg(
         "filter=gm_phd", "loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}"
     )
-    rngs = trial_rngs(0, 0)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
+    i = trial_inputs(cfg, 0)
+    truth, meas, filt, model, m0, P0 = i.truth, i.meas, i.filt, i.model, i.m0, i.P0
     ours = run_filter(filt, model, meas, m0, P0).est[:, 0]
     theirs = stonesoup_gm_phd(
         model,

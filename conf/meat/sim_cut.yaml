@@ -11,6 +11,7 @@ meat:
   shape: box
   density_amplitude: 0.04
   density_modes: 6
+  composition: layered      # lean with a fat cap and a bone (docs/method.md §4): a real cut's contrast
   E: 3.0e6
   nu: 0.45
   claws: 6

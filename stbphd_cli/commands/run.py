@@ -57,21 +57,14 @@ def _missing(e) -> str:
 
 
 def check_job(cfg) -> str | None:
-    """What config.validate cannot see without the code: engine=batched on a job the
-    engine cannot batch (the one line, or None). Then the run's recording, if it has one:
+    """What config.validate cannot see without the code (the one line, or None): a load
+    file, and the run's recording, if it has one:
     a bad file raises RecordingError (a ValueError) naming its problem before any output
     is written."""
     if cfg.get("load"):
         from stbphd_cli.identify import apply_load
 
         cfg = apply_load(cfg.copy())  # a bad load file raises ValueError, one line
-    if cfg.engine == "batched":
-        from stbphd_cli.engine import supports
-        from stbphd_cli.trial import resolve
-
-        why = supports(resolve(cfg))
-        if why:
-            return f"engine=batched: cannot run this job ({why}); use engine=auto"
     if cfg.source.name == "recording":
         from stbphd_cli.recordings.readers import load
         from stbphd_cli.sim.meat import mass_and_volume

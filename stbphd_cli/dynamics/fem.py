@@ -24,13 +24,14 @@ reduced.py (`mode: reduced`, for sweeps; the paper's 31^3 body). Choices in docs
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Optional
+from typing import ClassVar, NamedTuple, Optional
 
 import numpy as np
 import scipy.sparse as sp
 
 from stbphd_cli.dynamics import reduced as rd
-from stbphd_cli.dynamics.point_mass import PointMassState, tilt_matrix
+from stbphd_cli.dynamics import tilt_matrix
+from stbphd_cli.dynamics.chunked import PerTrial
 from stbphd_cli.dynamics.sparse import factorize
 from stbphd_cli.fields import param
 from stbphd_cli.registry import DYNAMICS
@@ -111,6 +112,20 @@ class FemBody:
     m_dof: np.ndarray  # (3N,) the lumped mass of each dof
     KKc: sp.csr_matrix  # K + K_c
     geo_w: np.ndarray  # (N,) each node's share of the volume: weights of the geometric centroid
+    vis_w: np.ndarray  # (N,) the topmost node of each column of the mesh, uniform weights
+    half_height: float  # half the body's vertical extent at grasp (m)
+
+
+class View(NamedTuple):
+    """What the pipeline reads of a body's state: step k, time t, CoG r (3,), its velocity
+    v (3,), and the claw force and torque (3,) applied over the step that led here."""
+
+    k: int
+    t: float
+    r: np.ndarray
+    v: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -121,8 +136,9 @@ class FemState:
 
     u: np.ndarray
     w: np.ndarray
-    view: PointMassState
+    view: View
     centroid: np.ndarray  # (3,) the geometric centroid of the deformed body
+    surface: np.ndarray  # (3,) a depth camera's centre estimate (meat.surface_offset)
 
     @property
     def v(self):
@@ -147,6 +163,20 @@ class FemState:
     @property
     def t(self):
         return self.view.t
+
+
+def visible_weights(X: np.ndarray) -> np.ndarray:
+    """Uniform weights (N,) on the topmost node of each (x, y) column of the nodes X (N, 3):
+    the surface a depth camera looking down sees (meat.surface_offset for the mesh)."""
+    key = np.round(X[:, :2], 9)
+    cols, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    top = np.full(cols.shape[0], -1)
+    for i in np.argsort(X[:, 2]):  # ascending: the last written per column is the topmost
+        top[inv[i]] = i
+    w = np.zeros(X.shape[0])
+    w[top] = 1.0 / top.size
+    return w
 
 
 def box_mesh(dims: np.ndarray, centre: np.ndarray, n: int):
@@ -212,11 +242,11 @@ def footprint(
     return inside, node_area[inside]
 
 
-@DYNAMICS.register("fem")
 @dataclass(frozen=True)
 class Fem:
+    """One FEM body (the chunk of B bodies is FemBodies)."""
+
     Params: ClassVar[type] = FemParams
-    CHECKS: ClassVar[tuple] = ()
 
     meat: MeatCut
     tau: float
@@ -333,9 +363,7 @@ class Fem:
         return solve, basis
 
     @classmethod
-    def build(
-        cls, params, meat: MeatCut, plan: GripperPlan, tau: float, rng: np.random.Generator
-    ) -> "Fem":
+    def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float) -> "Fem":
         h = from_cm(float(params.element_size_cm)) if params.element_size_cm else None
         mesh = body_mesh(meat, int(params.nodes), h)
         X = mesh.p.T.copy()
@@ -368,7 +396,11 @@ class Fem:
         C = (beta * K).tocsr()
         KKc = (K + Kc).tocsr()
         solve = factorize(sp.diags(Mv / tau) + C + tau * KKc) if params.mode == "full" else None
-        body = FemBody(X, mass, dofs, K, C, Kc, claw_nodes, solve, Mv, KKc, geo_w)
+        half_height = float(X[:, 2].max() - X[:, 2].min()) / 2
+        body = FemBody(
+            X, mass, dofs, K, C, Kc, claw_nodes, solve, Mv, KKc, geo_w, visible_weights(X),
+            half_height,
+        )  # fmt: skip
         red = None
         if params.mode == "reduced":
             if not params.gravity:
@@ -401,7 +433,7 @@ class Fem:
             w[b.dofs[d]] = plan.v[0][d]
         return self.full_state(0, 0.0, u, w, np.zeros(3), np.zeros(3))
 
-    def full_state(self, k, t, u, v, force, torque) -> FemState:
+    def full_state(self, k, t, u, v, force, torque, tilt=None) -> FemState:
         """The state of the full model with its point-mass view: CoG r = sum m_i x_i / M,
         its velocity, and the geometric centroid sum w_i x_i (w the volume shares)."""
         b = self.body
@@ -409,7 +441,9 @@ class Fem:
         V = v[b.dofs].T
         M = b.mass.sum()
         r = b.mass @ pos / M
-        return FemState(u, v, PointMassState(k, t, r, b.mass @ V / M, force, torque), b.geo_w @ pos)
+        up = np.array([0.0, 0.0, b.half_height])  # lowered along the cut's own axis
+        surface = b.vis_w @ pos - (up if tilt is None else tilt_matrix(tilt) @ up)
+        return FemState(u, v, View(k, t, r, b.mass @ V / M, force, torque), b.geo_w @ pos, surface)
 
     def cog_seconds(self, steps: int) -> float:
         """Seconds the per-element CoG computation r_c = sum_i m_i x_i / M takes over
@@ -425,16 +459,6 @@ class Fem:
             _ = b.mass @ (b.X + u[b.dofs].T) / M
         return time.perf_counter() - t0
 
-    def centroid(self, s: FemState, tilt: np.ndarray | None = None) -> np.ndarray:
-        """The deformed body's geometric centroid (the state has the tilt in it already)."""
-        return s.centroid
-
-    def integrate(self, plan: GripperPlan):
-        """The open-loop trajectory (dynamics.step_through: one solve or modal step each)."""
-        from stbphd_cli.dynamics import step_through
-
-        return step_through(self, plan)
-
     def anchors(self, plan: GripperPlan, k: int, tilt) -> np.ndarray:
         """Displacement a (3N,) of the claw anchor points: rigid with the gripper."""
         R = np.eye(3) if tilt is None else tilt_matrix(tilt)
@@ -448,8 +472,9 @@ class Fem:
     def reduced_view(self, k: int, t: float, plan: GripperPlan, rs) -> FemState:
         disp = plan.p[k] - plan.p[0]
         cog, vel_rel, force, torque = rd.outputs(self.reduced, rs, disp, plan.p[k])
-        view = PointMassState(k, t, cog, plan.v[k] + vel_rel, force, torque)
-        return FemState(rs, None, view, rd.centroid(self.reduced, rs, disp))
+        view = View(k, t, cog, plan.v[k] + vel_rel, force, torque)
+        cen, sur = rd.centroid(self.reduced, rs, disp)
+        return FemState(rs, None, view, cen, sur)
 
     def step(self, s: FemState, plan: GripperPlan, tilt: np.ndarray | None = None) -> FemState:
         if self.reduced is not None:
@@ -469,7 +494,7 @@ class Fem:
         F = np.array([f_claw[b.dofs[d]].sum() for d in range(3)])
         pos = b.X + u[b.dofs].T
         torque = np.cross(pos - plan.p[s.k + 1], f_claw[b.dofs].T).sum(axis=0)  # at the step's end
-        return self.full_state(s.k + 1, s.t + tau, u, v, F, torque)
+        return self.full_state(s.k + 1, s.t + tau, u, v, F, torque, tilt)
 
 
 @dataclass
@@ -477,7 +502,6 @@ class LatticeParams(FemParams):
     name: str = "lattice"
 
 
-@DYNAMICS.register("lattice")
 @dataclass(frozen=True)
 class Lattice(Fem):
     """The paper's lumped-mass model (Section 3.1): f_i^int = sum_{j in N(i)} k_ij (b_j - b_i),
@@ -525,3 +549,27 @@ class Lattice(Fem):
         )
         dofs = 3 * np.arange(n)[None, :] + np.arange(3)[:, None]
         return K, dofs
+
+
+def _tilts_in_full_mode(params) -> bool:
+    return params.mode == "full"
+
+
+@DYNAMICS.register("fem")
+@dataclass(frozen=True)
+class FemBodies(PerTrial):
+    """B FEM bodies, each stepped on its own (a sparse solve or a modal step a fine step)."""
+
+    Params: ClassVar[type] = FemParams
+    CHECKS: ClassVar[tuple] = ()
+    BODY: ClassVar[type] = Fem
+    follows_tilt: ClassVar = staticmethod(_tilts_in_full_mode)
+
+
+@DYNAMICS.register("lattice")
+@dataclass(frozen=True)
+class LatticeBodies(PerTrial):
+    Params: ClassVar[type] = LatticeParams
+    CHECKS: ClassVar[tuple] = ()
+    BODY: ClassVar[type] = Lattice
+    follows_tilt: ClassVar = staticmethod(_tilts_in_full_mode)

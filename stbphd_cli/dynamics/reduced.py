@@ -51,6 +51,9 @@ class Reduced:
     cen_q: np.ndarray  # (3, m) geometric-centroid shift per unit q
     cen_s: np.ndarray  # (3, 4)
     cen0: np.ndarray  # (3,) undeformed geometric centroid at grasp
+    sur_q: np.ndarray  # (3, m) the visible surface's centroid shift per unit q
+    sur_s: np.ndarray  # (3, 4)
+    sur0: np.ndarray  # (3,) the camera's centre estimate at grasp (lowered by half the height)
 
 
 def load_vectors(body, mass: np.ndarray | None = None) -> np.ndarray:
@@ -144,6 +147,9 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
     w = body.geo_w
     cen_q = np.stack([w @ Phi[body.dofs[d]] for d in range(3)])
     cen_s = np.stack([w @ S[body.dofs[d]] for d in range(3)])
+    vw = body.vis_w
+    sur_q = np.stack([vw @ Phi[body.dofs[d]] for d in range(3)])
+    sur_s = np.stack([vw @ S[body.dofs[d]] for d in range(3)])
     return Reduced(
         omega,
         Ad,
@@ -162,6 +168,9 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
         cen_q,
         cen_s,
         w @ body.X,
+        sur_q,
+        sur_s,
+        vw @ body.X - np.array([0.0, 0.0, body.half_height]),
     )
 
 
@@ -204,7 +213,12 @@ def outputs(red: Reduced, s: ReducedState, disp: np.ndarray, grip: np.ndarray):
     return cog, vel_rel, force, torque
 
 
-def centroid(red: Reduced, s: ReducedState, disp: np.ndarray) -> np.ndarray:
-    """The geometric centroid (3,) for gripper translation `disp` (3,): linear in (q, c) as
-    the CoG is, with volume weights instead of masses."""
-    return red.cen0 + disp + red.cen_q @ s.x[:, 0] + red.cen_s @ s.c
+def centroid(red: Reduced, s: ReducedState, disp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The geometric centroid and the camera's surface estimate (3,) each for gripper
+    translation `disp` (3,): linear in (q, c) as the CoG is, with volume weights (or the
+    visible nodes' weights) instead of masses."""
+    q = s.x[:, 0]
+    return (
+        red.cen0 + disp + red.cen_q @ q + red.cen_s @ s.c,
+        red.sur0 + disp + red.sur_q @ q + red.sur_s @ s.c,
+    )

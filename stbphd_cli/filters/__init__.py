@@ -158,8 +158,9 @@ class ChunkFilter(FilterBase):
 
     def run_chunk(
         self, inp: ChunkInputs, m0: np.ndarray, P0: np.ndarray, slots: int = 4
-    ) -> ChunkOutputs:
-        """B whole streams from the priors m0 (B, 6), P0 (6, 6) (compiled.run_streams)."""
+    ) -> tuple[ChunkOutputs, np.ndarray]:
+        """B whole streams from the priors m0 (B, 6), P0 (6, 6) (compiled.run_streams), and
+        each trial's seconds (B,)."""
 
         def init(rows: np.ndarray):
             return self.initial_state(m0[rows], P0, inp.seeds[rows])  # type: ignore[attr-defined]
@@ -179,7 +180,7 @@ class ChunkFilter(FilterBase):
         batch = MeasurementBatch.of(meas)
         seeds = np.array([seed_of(rng)], dtype=np.uint64)
         inp = ChunkInputs(u[None], batch.available, batch.obs, batch.off, self.noise(1), seeds)
-        out = self.run_chunk(inp, m0[None], P0)
+        out, _ = self.run_chunk(inp, m0[None], P0)
         return StreamOutput(*(x[0] for x in out))
 
 

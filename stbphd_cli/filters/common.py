@@ -40,9 +40,17 @@ class MotionParams:
         unit="m/s^2",
         doc="sigma_k of the kinematic model; null: the lift plan's peak acceleration",
     )
-    accel_std: float = param(0.01, ge=0, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q")
+    accel_std: float = param(
+        0.01, ge=0, le=100, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q"
+    )
     missing_accel_std: float = param(
-        0.05, ge=0, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"
+        0.05, ge=0, le=100, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"
+    )
+    force_uncertainty: str = param(
+        "datasheet",
+        choices=("datasheet", "none"),
+        doc="the force noise the filter is told: the F/T's noise, bias and the calibration of "
+        "F / M from the datasheet (pipeline/filtering.py), or the noise alone",
     )
 
 
@@ -79,8 +87,15 @@ class MixtureParams:
     prune_threshold: float = param(1e-5, ge=0, lt=1)
     merge_threshold: float = param(4.0, ge=0, doc="Mahalanobis distance^2 for merging")
     max_components: int = param(30, ge=1)
+    extract: str = param(
+        "max_weight",
+        choices=("threshold", "max_weight"),
+        doc="threshold: every component with w > extract_threshold is a CoG estimate (Vo & "
+        "Ma); max_weight: the heaviest component is, whatever its weight (one cut is always "
+        "held: Table 2's theta = 1; docs/method.md §5)",
+    )
     extract_threshold: float = param(
-        0.5, ge=0, lt=1, doc="a component with w > this is a CoG estimate"
+        0.5, ge=0, lt=1, doc="threshold extraction's weight; below it, birth re-acquires"
     )
 
 

@@ -139,6 +139,7 @@ class GmPhd(ChunkFilter):
     merge_threshold: float
     max_components: int
     extract_threshold: float
+    max_weight: bool = False  # extract: max_weight (the heaviest component always)
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "GmPhd":
@@ -156,6 +157,7 @@ class GmPhd(ChunkFilter):
             merge_threshold=float(p.merge_threshold),
             max_components=int(p.max_components),
             extract_threshold=float(p.extract_threshold),
+            max_weight=p.extract == "max_weight",
         )
 
     @cached_property
@@ -232,7 +234,10 @@ class GmPhd(ChunkFilter):
         """Components with w > extract_threshold, heaviest first: positions (K, 3) and the
         position covariance (3, 3) of the heaviest (NaN if K = 0)."""
         # reduce() and the compensation keep the mixture sorted heaviest first.
-        k = int(np.count_nonzero(gm.weights > self.extract_threshold))
+        if self.max_weight:
+            k = min(1, gm.size)
+        else:
+            k = int(np.count_nonzero(gm.weights > self.extract_threshold))
         if k == 0:
             return np.zeros((0, 3)), NAN33
         return gm.means[:k, :3], gm.covs[0, :3, :3]
@@ -274,7 +279,13 @@ class GmPhd(ChunkFilter):
             reweight=False,
         )
         extra.update(stb)
-        return PhdConstants(self.model.kinematic, self.model.R, *self.mixture_constants(), **extra)
+        return PhdConstants(
+            self.model.kinematic,
+            self.model.R,
+            *self.mixture_constants(),
+            **extra,
+            max_weight=self.max_weight,
+        )
 
     def reference_start(self, m0: np.ndarray) -> np.ndarray:
         """Where a physics reference would start: the prior mean (B, 6) (GM-PHD has none)."""

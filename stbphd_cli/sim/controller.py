@@ -54,6 +54,9 @@ class NoCorrection:
     def step(self, tilt: np.ndarray, estimate: np.ndarray | None, grip: np.ndarray) -> Command:
         return Command(tilt, np.zeros(2))
 
+    def step_batch(self, tilt: np.ndarray, estimate: np.ndarray, grip: np.ndarray) -> Command:
+        return Command(tilt, np.zeros_like(tilt))
+
 
 @CONTROLLERS.register("posture")
 @dataclass(frozen=True)
@@ -85,3 +88,16 @@ class PostureCorrection:
         lever = max(abs(d[2]), self.min_lever)
         rate = np.clip(self.gain * np.array([-d[1], d[0]]) / lever, -self.max_rate, self.max_rate)
         return Command(np.clip(tilt + rate * self.tau, -self.max_tilt, self.max_tilt), rate)
+
+    def step_batch(self, tilt: np.ndarray, estimate: np.ndarray, grip: np.ndarray) -> Command:
+        """`step` of B trials: tilt (B, 2), estimate (B, 3) with NaN rows where there is
+        none (the tilt is held), grip (B, 3)."""
+        d = estimate - grip
+        lever = np.maximum(np.abs(d[:, 2]), self.min_lever)
+        raw = self.gain * np.stack([-d[:, 1], d[:, 0]], axis=1) / lever[:, None]
+        rate = np.clip(raw, -self.max_rate, self.max_rate)
+        none = ~np.isfinite(estimate).all(axis=1)
+        rate[none] = 0.0
+        new = np.clip(tilt + rate * self.tau, -self.max_tilt, self.max_tilt)
+        new[none] = tilt[none]
+        return Command(new, rate)

@@ -1,14 +1,21 @@
 """The meat cut: mass/volume, box geometry, zero-sum density perturbation and claw placement
-(paper Section 3.1 and Table 1). Lengths in metres."""
+(paper Section 3.1 and Table 1). Lengths in metres.
+
+A chunk's cuts are drawn at once (build_cuts): every random number from draws.py, streams
+"meat.*", so a cut depends only on (seed, trial). Its density is lean muscle with, for
+`composition: layered`, a fat cap and a bone of their own densities (what makes a real cut's
+CoG lie centimetres from its geometric centre), times a smooth random field (marbling),
+normalised so that the mass is exactly M on every discretisation (paper Section 3.1)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from typing import List, Optional
 
 import numpy as np
 from numba import njit
 
+from stbphd_cli import draws
 from stbphd_cli.fields import param
 from stbphd_cli.jit import on_threads, pairwise_sum
 from stbphd_cli.units import from_cm
@@ -42,8 +49,31 @@ class MeatParams:
     )
     blob_roughness: float = param(0.15, ge=0, lt=0.5, doc="relative radius modulation of the blob")
     blob_modes: int = param(4, ge=1, le=64)
-    density_amplitude: float = param(0.04, ge=0, lt=1, doc="std of delta_rho / rho0 (zero-sum)")
+    density_amplitude: float = param(
+        0.04, ge=0, lt=1, doc="std of the smooth part of delta_rho / rho0 (marbling)"
+    )
     density_modes: int = param(6, ge=1, le=256, doc="smooth random Fourier modes in delta_rho")
+    composition: str = param(
+        "smooth",
+        choices=("smooth", "layered"),
+        doc="smooth: the random smooth field alone; layered: lean with a fat cap and a bone "
+        "(their densities below), the smooth field on top",
+    )
+    fat_cap_frac: List[float] = param(
+        [0.15, 0.35],
+        ge=0,
+        lt=1,
+        length=2,
+        rule=lambda v: v[0] <= v[1],
+        allowed="[lo, hi] with 0 <= lo <= hi < 1",
+        doc="the fat cap's share of the height, drawn per cut in [lo, hi]",
+    )
+    lean_density: float = param(1060.0, ge=800, le=1300, unit="kg/m^3", doc="muscle")
+    fat_density: float = param(920.0, ge=800, le=1100, unit="kg/m^3", doc="adipose tissue")
+    bone_density: float = param(1900.0, ge=1000, le=2500, unit="kg/m^3", doc="cortical bone")
+    bone_radius_frac: float = param(
+        0.08, ge=0, lt=0.5, doc="the bone's radius over the smallest side (0: no bone)"
+    )
     E: float = param(3.0e6, ge=1e2, le=1e10, unit="Pa", doc="Young's modulus (soft tissue)")
     nu: float = param(0.45, gt=0, lt=0.5, doc="Poisson's ratio")
     claws: int = param(6, ge=1, le=64)
@@ -86,25 +116,29 @@ class Shape:
         return self.half * (1.0 + (self.eps if self.kind == "blob" else 0.0))
 
 
-def make_shape(spec: MeatParams, dims: np.ndarray, rng: np.random.Generator) -> Shape:
+def make_shape(spec: MeatParams, dims: np.ndarray, seed: int = 0, trial: int = 0) -> Shape:
+    """The cut's shape: the box of side lengths dims, or a blob of its volume drawn from the
+    stream "meat.shape" of (seed, trial)."""
     if spec.shape == "box":
         return Shape("box", dims / 2, np.zeros((0, 3)), np.zeros(0), 0.0)
     # An ellipsoid of the box's volume: semi-axes (6 / pi)^(1/3) times the half sides.
     half = dims / 2 * (6.0 / np.pi) ** (1.0 / 3.0)
     J = int(spec.blob_modes)
-    blob = Shape(
-        "blob",
-        half,
-        rng.normal(0.0, 2.0, size=(J, 3)),
-        rng.uniform(0, 2 * np.pi, J),
-        float(spec.blob_roughness),
-    )
+    u = draws.uniform(seed, [trial], "meat.shape", 4 * J)[0]
+    k = 2.0 * np.sqrt(2.0) * _erfinv(2.0 * u[: 3 * J] - 1.0).reshape(J, 3)  # N(0, 2^2)
+    blob = Shape("blob", half, k, 2 * np.pi * u[3 * J :], float(spec.blob_roughness))
     # The modulation changes the volume: rescale so the blob has the spec's volume (counted
     # on a 48^3 grid over its bounding box).
     pts = cell_centres(2 * blob.extent, 48)
     vol = blob.inside(pts).mean() * float(np.prod(2 * blob.extent))
     scale = (float(np.prod(dims)) / vol) ** (1.0 / 3.0)
     return Shape("blob", half * scale, blob.k, blob.phi, blob.eps)
+
+
+def _erfinv(x: np.ndarray) -> np.ndarray:
+    from scipy.special import erfinv
+
+    return erfinv(x)
 
 
 @dataclass(frozen=True)
@@ -125,6 +159,7 @@ class MeatCut:
     nu: float
     shape: Shape
     nominal_claws: np.ndarray | None = None  # (n, 3) at the nominal angles (no jitter)
+    surface_offset0: np.ndarray | None = None  # (3,) surface_offset of the upright cut
 
     @property
     def centre0(self) -> np.ndarray:
@@ -154,12 +189,20 @@ def box_dims(volume: float, aspect) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DensityField:
-    """A smooth random relative density perturbation delta_rho / rho0: a sum of plane waves
-    cos(k_j . x + phi_j), k (modes, 3) with |k| up to 2 pi / side, x box-local."""
+    """delta_rho / rho0 of a cut, body-local: the composition c(x) -- 1 in lean muscle,
+    fat / lean above z = fat_z (the fat cap), bone / lean within bone[2] of the bone's axis
+    (parallel to x through y = bone[0], z = bone[1]) -- times 1 + s(x), s the smooth random
+    field (plane waves cos(k_j . x + phi_j) summed, centred and scaled to std `amplitude`
+    over the discretisation's points), normalised to mean 1 over them:
+        delta = c (1 + s) / mean(c (1 + s)) - 1,
+    so the lumped masses M (1 + delta_i) / N sum to M exactly (paper Section 3.1)."""
 
     k: np.ndarray
     phi: np.ndarray
     amplitude: float
+    fat_z: float = np.inf
+    bone: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ratios: np.ndarray = field(default_factory=lambda: np.ones(2))  # fat / lean, bone / lean
 
     def phases(self, points: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """k_j . x + phi_j at the points (N, 3): (N, modes) (into `out` if given)."""
@@ -167,19 +210,26 @@ class DensityField:
         out += self.phi
         return out
 
+    def composition(self, points: np.ndarray) -> np.ndarray:
+        """c(x) at the points (N, 3)."""
+        c = np.ones(points.shape[0])
+        c[points[:, 2] > self.fat_z] = self.ratios[0]
+        d2 = (points[:, 1] - self.bone[0]) ** 2 + (points[:, 2] - self.bone[1]) ** 2
+        c[d2 < self.bone[2] ** 2] = self.ratios[1]
+        return c
+
     def relative(self, points: np.ndarray) -> np.ndarray:
-        """delta_rho / rho0 at the lumped-mass points (N, 3) of a discretisation: the mean
-        over the (equal-volume) points is subtracted, which enforces  integral delta_rho dV
-        = 0  on that discretisation (paper Section 3.1: mass is preserved), and the result
-        is scaled to standard deviation `amplitude` (relative_batch of one field)."""
-        return relative_batch(self.phases(points)[None], np.array([self.amplitude]))[0]
+        """delta at the lumped-mass points (N, 3) of a discretisation (equal volumes)."""
+        s = relative_batch(self.phases(points)[None], np.array([self.amplitude]))[0]
+        rho = self.composition(points) * (1.0 + s)
+        return rho / rho.mean() - 1.0
 
 
 def relative_batch(phases: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
-    """DensityField.relative of B fields from their phases (B, N, modes) and amplitudes
-    (B,): f = sum_j cos(phase_j), f -= mean f, f * amplitude / std f (unchanged if std is
-    0) -> (B, N). Compiled and run on threads; numpy's own arithmetic (cos, and its order
-    of summation; tested)."""
+    """The smooth field s of B fields from their phases (B, N, modes) and amplitudes (B,):
+    f = sum_j cos(phase_j), f -= mean f, f * amplitude / std f (unchanged if std is 0) ->
+    (B, N). Compiled and run on threads; numpy's own arithmetic (cos, and its order of
+    summation; tested)."""
     out = np.empty(phases.shape[:2])
     on_threads(_relative, phases.shape[0], np.ascontiguousarray(phases), amplitude, out)
     return out
@@ -210,19 +260,57 @@ def _relative(b0, b1, phases, amplitude, out):
                 f[i] = f[i] * scale
 
 
-def draw_density(
-    dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator
-) -> DensityField:
-    k = rng.uniform(-1.0, 1.0, size=(modes, 3)) * (2.0 * np.pi / dims)
-    phi = rng.uniform(0.0, 2.0 * np.pi, size=modes)
-    return DensityField(k, phi, float(amplitude))
-
-
-def density_field(
-    points: np.ndarray, dims: np.ndarray, amplitude: float, modes: int, rng: np.random.Generator
-) -> np.ndarray:
-    """A fresh field evaluated at `points` (N, 3): draw_density(...).relative(points)."""
-    return draw_density(dims, amplitude, modes, rng).relative(points)
+@njit(cache=True, nogil=True)
+def _offsets(b0, b1, axes, idx, k, phi, amp, fat_z, bone, ratios, out):
+    """The CoG offset sum_i rho_i x_i / sum_i rho_i (DensityField.relative's rho) of trials
+    b0 .. b1 - 1 at the grid points x_i = (axes[0][idx_i0], axes[1][idx_i1], axes[2][idx_i2]).
+    The points lie on a tensor grid, so each plane wave is cos(k_x x + k_y y + k_z z + phi)
+    = Re(P[a, b] Q[c]) with P = e^{i k_x x_a} e^{i k_y y_b} (a table per mode) and Q =
+    e^{i (k_z z_c + phi)}: two products a point instead of a cosine."""
+    N, J, n = idx.shape[0], k.shape[1], axes.shape[1]
+    Pr, Pi = np.empty((n, n)), np.empty((n, n))
+    Qr, Qi = np.empty(n), np.empty(n)
+    f = np.empty(N)
+    for b in range(b0, b1):
+        for i in range(N):
+            f[i] = 0.0
+        for j in range(J):
+            for q in range(n):
+                Qr[q] = np.cos(k[b, j, 2] * axes[2, q] + phi[b, j])
+                Qi[q] = np.sin(k[b, j, 2] * axes[2, q] + phi[b, j])
+            for qa in range(n):
+                ca, sa = np.cos(k[b, j, 0] * axes[0, qa]), np.sin(k[b, j, 0] * axes[0, qa])
+                for qb in range(n):
+                    cb, sb = np.cos(k[b, j, 1] * axes[1, qb]), np.sin(k[b, j, 1] * axes[1, qb])
+                    Pr[qa, qb] = ca * cb - sa * sb
+                    Pi[qa, qb] = ca * sb + sa * cb
+            for i in range(N):
+                ia, ib, ic = idx[i, 0], idx[i, 1], idx[i, 2]
+                f[i] += Pr[ia, ib] * Qr[ic] - Pi[ia, ib] * Qi[ic]
+        mean = 0.0
+        for i in range(N):
+            mean += f[i]
+        mean /= N
+        var = 0.0
+        for i in range(N):
+            f[i] -= mean
+            var += f[i] * f[i]
+        std = np.sqrt(var / N)
+        scale = amp[b] / std if std > 0 else 0.0
+        tot, cx, cy, cz = 0.0, 0.0, 0.0, 0.0
+        for i in range(N):
+            x, y, z = axes[0, idx[i, 0]], axes[1, idx[i, 1]], axes[2, idx[i, 2]]
+            c = 1.0
+            if z > fat_z[b]:
+                c = ratios[0]
+            if (y - bone[b, 0]) ** 2 + (z - bone[b, 1]) ** 2 < bone[b, 2] ** 2:
+                c = ratios[1]
+            rho = c * (1.0 + f[i] * scale)
+            tot += rho
+            cx += rho * x
+            cy += rho * y
+            cz += rho * z
+        out[b, 0], out[b, 1], out[b, 2] = cx / tot, cy / tot, cz / tot
 
 
 def cell_centres(dims: np.ndarray, n: int) -> np.ndarray:
@@ -234,7 +322,7 @@ def cell_centres(dims: np.ndarray, n: int) -> np.ndarray:
 def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.ndarray:
     """Contact points (n, 3), body-local: where a horizontal ray at each angle around the
     vertical axis, at height (height_frac - 1/2) * 2 * half_z above the centre, leaves the
-    shape (bisection on Shape.inside)."""
+    shape (a box exactly; a blob by bisection on Shape.inside)."""
     if shape.kind == "box":
         return box_claw_points(shape.half[None], np.asarray(angles_deg)[None], height_frac)[0]
     th = np.deg2rad(angles_deg)
@@ -250,39 +338,40 @@ def claw_points(shape: Shape, angles_deg: np.ndarray, height_frac: float) -> np.
 
 def box_claw_points(half: np.ndarray, angles_deg: np.ndarray, height_frac: float) -> np.ndarray:
     """claw_points of B boxes at once: half extents (B, 3), angles (B, n) -> (B, n, 3); the
-    same bisection, element by element."""
+    ray d = (cos, sin, 0) leaves the box at t = min(h_x / |d_x|, h_y / |d_y|)."""
     th = np.deg2rad(angles_deg)
     d = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], axis=2)
-    z = (height_frac - 0.5) * 2 * half[:, 2]
-    up = np.zeros((half.shape[0], 1, 3))
-    up[:, 0, 2] = z
-    lo = np.zeros(th.shape)
-    hi = np.broadcast_to(2.0 * half.max(axis=1)[:, None], th.shape).copy()
-    limit = (half + 1e-12)[:, None, :]
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        inside = np.all(np.abs(d * mid[..., None] + up) <= limit, axis=2)
-        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
-    return d * lo[..., None] + up
+    with np.errstate(divide="ignore"):
+        t = np.minimum(half[:, None, 0] / np.abs(d[..., 0]), half[:, None, 1] / np.abs(d[..., 1]))
+    out = d * t[..., None]
+    out[..., 2] = ((height_frac - 0.5) * 2 * half[:, 2])[:, None]
+    return out
 
 
 @dataclass(frozen=True)
 class CutGeometry:
     """What a cut's trials share unless the shape is drawn: box side lengths dims (3,), the
-    shape, and its lumped-mass points inside (N, 3), body-local."""
+    shape, and its lumped-mass points inside (N, 3), body-local, with their indices (N, 3)
+    on the grid whose axes (3, n) they lie on."""
 
     dims: np.ndarray
     shape: Shape
     points: np.ndarray
+    axes: np.ndarray
+    index: np.ndarray
 
 
-def cut_geometry(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> CutGeometry:
-    """The cut's geometry (a blob's shape draws from rng; a box draws nothing)."""
+def cut_geometry(spec: MeatParams, seed: int = 0, trial: int = 0, grid: int = 11) -> CutGeometry:
+    """The cut's geometry (a blob's shape draws from (seed, trial); a box draws nothing)."""
     mass, volume = mass_and_volume(spec)
     dims = box_dims(volume, spec.aspect)
-    shape = make_shape(spec, dims, rng)
-    pts = cell_centres(2 * shape.extent, grid)
-    return CutGeometry(dims, shape, pts[shape.inside(pts)])
+    shape = make_shape(spec, dims, seed, trial)
+    ext = 2 * shape.extent
+    axes = np.stack([(np.arange(grid) + 0.5) / grid * d - d / 2 for d in ext])
+    index = np.stack(np.meshgrid(*[np.arange(grid)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    pts = axes[np.arange(3), index]
+    keep = shape.inside(pts)
+    return CutGeometry(dims, shape, pts[keep], axes, index[keep])
 
 
 def claw_angles(spec: MeatParams) -> np.ndarray:
@@ -296,29 +385,58 @@ def claw_angles(spec: MeatParams) -> np.ndarray:
     return np.arange(n) * 360.0 / n
 
 
-def draw_cut(
-    spec: MeatParams, geo: CutGeometry, rng: np.random.Generator
-) -> tuple[DensityField, np.ndarray, np.ndarray]:
-    """A trial's density field, the CoG offset it causes and the jittered claw angles
-    (draw_field_and_angles, then cut_offset)."""
-    field, angles = draw_field_and_angles(spec, geo, rng)
-    return field, cut_offset(spec, geo, field.relative(geo.points)), angles
+def draw_fields(spec: MeatParams, geo: CutGeometry, seed: int, trials) -> list[DensityField]:
+    """The density fields of the trials: plane waves k ~ U(-1, 1) 2 pi / side, phi ~ U(0,
+    2 pi) (stream "meat.density"); for a layered cut a fat cap of a share U(fat_cap_frac) of
+    the height and a bone of radius bone_radius_frac x the smallest side, its axis uniform
+    over the lower part of the section that keeps it inside (stream "meat.composition")."""
+    J, B = int(spec.density_modes), len(trials)
+    u = draws.uniform(seed, trials, "meat.density", 4 * J)
+    k = (2.0 * u[:, : 3 * J] - 1.0).reshape(B, J, 3) * (2.0 * np.pi / geo.dims)
+    phi = 2.0 * np.pi * u[:, 3 * J :]
+    amp = float(spec.density_amplitude)
+    if spec.composition != "layered":
+        return [DensityField(k[b], phi[b], amp) for b in range(B)]
+    h = geo.shape.extent
+    c = draws.uniform(seed, trials, "meat.composition", 3)
+    lo, hi = spec.fat_cap_frac
+    fat_z = h[2] - 2 * h[2] * (lo + (hi - lo) * c[:, 0])
+    r = float(spec.bone_radius_frac) * 2 * float(h.min())
+    bone_y = (2 * c[:, 1] - 1) * max(0.0, h[1] - 2 * r)
+    bone_z = -h[2] + 2 * r + c[:, 2] * max(0.0, h[2] - 2 * r)  # the lower half
+    ratios = np.array([spec.fat_density, spec.bone_density]) / float(spec.lean_density)
+    return [
+        DensityField(
+            k[b], phi[b], amp, float(fat_z[b]), np.array([bone_y[b], bone_z[b], r]), ratios
+        )
+        for b in range(B)
+    ]
 
 
-def draw_field_and_angles(
-    spec: MeatParams, geo: CutGeometry, rng: np.random.Generator
-) -> tuple[DensityField, np.ndarray]:
-    """A trial's random draws of its cut: the density field, then the claw angles."""
-    field = draw_density(geo.dims, float(spec.density_amplitude), int(spec.density_modes), rng)
-    angles = claw_angles(spec) + rng.normal(0.0, float(spec.claw_jitter_deg), size=int(spec.claws))
-    return field, angles
+def density_offsets(geo: CutGeometry, fields: list[DensityField]) -> np.ndarray:
+    """The CoG offsets from the geometric centre (B, 3) of the fields on the cut's lumped
+    points: sum_i rho_i x_i / sum_i rho_i (compiled, _offsets)."""
+    B = len(fields)
+    out = np.empty((B, 3))
+    k = np.stack([f.k for f in fields])
+    args = (
+        np.ascontiguousarray(geo.axes),
+        np.ascontiguousarray(geo.index),
+        k,
+        np.stack([f.phi for f in fields]),
+        np.array([f.amplitude for f in fields]),
+        np.array([f.fat_z for f in fields]),
+        np.stack([f.bone for f in fields]),
+        fields[0].ratios.astype(float),
+    )
+    on_threads(_offsets, B, *args, out)
+    return out
 
 
-def cut_offset(spec: MeatParams, geo: CutGeometry, rel: np.ndarray) -> np.ndarray:
-    """The CoG offset r_c - centre = (1/M) sum_i m_i b_i of the density delta_rho / rho0
-    = rel (N,) at the lumped points, m_i = M (1 + delta_i) / N: (3,)."""
-    m_i = (1.0 + rel) * (mass_and_volume(spec)[0] / geo.points.shape[0])
-    return m_i @ geo.points / m_i.sum()
+def claw_jitter(spec: MeatParams, seed: int, trials) -> np.ndarray:
+    """The trials' claw angles (B, n) deg: nominal + N(0, jitter^2) (stream "meat.claws")."""
+    z = draws.normal(seed, trials, "meat.claws", int(spec.claws))
+    return claw_angles(spec)[None] + float(spec.claw_jitter_deg) * z
 
 
 def assemble_cut(
@@ -328,6 +446,7 @@ def assemble_cut(
     mass, volume = mass_and_volume(spec)
     cog0 = from_cm(spec.initial_cog_cm)
     centre = cog0 - offset
+    nominal = claw_points(geo.shape, claw_angles(spec), float(spec.claw_height_frac))
     return MeatCut(
         mass,
         volume,
@@ -339,15 +458,51 @@ def assemble_cut(
         float(spec.E),
         float(spec.nu),
         geo.shape,
+        nominal + centre,
+        surface_offset(geo),
     )
 
 
-def build_meat(spec: MeatParams, rng: np.random.Generator, grid: int = 11) -> MeatCut:
-    """Sample one meat cut: its geometry, density field and claws (cut_geometry, draw_cut,
-    claw_points)."""
-    geo = cut_geometry(spec, rng, grid)
-    field, offset, angles = draw_cut(spec, geo, rng)
-    claws = claw_points(geo.shape, angles, float(spec.claw_height_frac))
-    cut = assemble_cut(spec, geo, field, offset, claws)
-    nominal = claw_points(geo.shape, claw_angles(spec), float(spec.claw_height_frac))
-    return replace(cut, nominal_claws=nominal + cut.centre0)
+def build_cuts(spec: MeatParams, seed: int, trials, grid: int = 11) -> list[MeatCut]:
+    """The cuts of the trials (B,): geometry, density field, CoG offset and claws."""
+    trials = np.asarray(trials, dtype=np.int64)
+    if spec.shape != "box":  # a drawn shape: the whole cut, trial by trial
+        out = []
+        for t in trials:
+            geo = cut_geometry(spec, seed, int(t), grid)
+            f = draw_fields(spec, geo, seed, [t])
+            off = density_offsets(geo, f)[0]
+            ang = claw_jitter(spec, seed, [t])[0]
+            cl = claw_points(geo.shape, ang, float(spec.claw_height_frac))
+            out.append(assemble_cut(spec, geo, f[0], off, cl))
+        return out
+    geo = cut_geometry(spec, seed, 0, grid)
+    fields = draw_fields(spec, geo, seed, trials)
+    offsets = density_offsets(geo, fields)
+    half = np.broadcast_to(geo.shape.half, (len(trials), 3))
+    local = box_claw_points(half, claw_jitter(spec, seed, trials), float(spec.claw_height_frac))
+    return [assemble_cut(spec, geo, fields[b], offsets[b], local[b]) for b in range(len(trials))]
+
+
+def build_meat(spec: MeatParams, seed: int = 0, trial: int = 0, grid: int = 11) -> MeatCut:
+    """The cut of one trial (build_cuts of one)."""
+    return build_cuts(spec, seed, [trial], grid)[0]
+
+
+def surface_offset(geo: CutGeometry) -> np.ndarray:
+    """Where a depth camera looking down (along -z) puts the centre of the upright cut, minus
+    its geometric centre (3,), body frame: the centroid of its upward-facing surface, lowered
+    along the cut's own vertical axis by half its height (the pipeline knows the gripper's
+    pose, so a tilted cut is lowered along its tilted axis: the offset turns with the cut).
+    A box: its top face, so the estimate is the geometric centre (0), and the camera's bias
+    from the CoG is the density's offset; a blob: its topmost lumped points per column."""
+    if geo.shape.kind == "box":
+        return np.zeros(3)
+    cols: dict = {}
+    for p, ix in zip(geo.points, geo.index, strict=True):
+        key = (ix[0], ix[1])
+        if key not in cols or p[2] > cols[key][2]:
+            cols[key] = p
+    top = np.array(list(cols.values()))
+    z = geo.points[:, 2]
+    return top.mean(axis=0) - np.array([0.0, 0.0, (z.max() - z.min()) / 2])

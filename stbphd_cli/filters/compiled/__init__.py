@@ -81,29 +81,33 @@ def check_status(status: np.ndarray) -> None:
         raise np.linalg.LinAlgError("matrix is not positive definite")
 
 
-def advance(kernel, tau: float, st, inp: ChunkInputs, k, out: ChunkOutputs) -> None:
-    """kernel(b0, b1, tau, st, inp, k, out) over the chunk's trials on threads."""
-    on_threads(kernel, inp.avail.shape[0], float(tau), st, inp, k, out)
+def advance(
+    kernel, tau: float, st, inp: ChunkInputs, k, out: ChunkOutputs, timed: bool = False
+) -> np.ndarray | None:
+    """kernel(b0, b1, tau, st, inp, k, out) over the chunk's trials on threads; timed: each
+    trial's own seconds (B,) (jit.on_threads)."""
+    seconds = on_threads(kernel, inp.avail.shape[0], float(tau), st, inp, k, out, timed=timed)
     check_status(st.status)
+    return seconds
 
 
 def run_streams(
     kernel, init: Callable[[np.ndarray], tuple], tau: float, inp: ChunkInputs, k, slots: int,
     cap: int,
-) -> ChunkOutputs:  # fmt: skip
+) -> tuple[ChunkOutputs, np.ndarray]:  # fmt: skip
     """Every trial's whole stream from its prior (init(rows) -> the state of those trials)
-    with `slots` estimate slots a step; a trial that extracts more at some step is run again
-    from its prior with `cap` slots (the same numbers: a trial's stream depends on nothing
-    else), so the outputs hold every estimate."""
+    with `slots` estimate slots a step, and each trial's seconds (B,); a trial that extracts
+    more at some step is run again from its prior with `cap` slots (the same numbers: a
+    trial's stream depends on nothing else), so the outputs hold every estimate."""
     B, T = inp.avail.shape
     out = ChunkOutputs.empty(B, T, slots)
-    advance(kernel, tau, init(np.arange(B)), inp, k, out)
+    seconds = advance(kernel, tau, init(np.arange(B)), inp, k, out, timed=True)
     over = np.flatnonzero((out.n_est > slots).any(axis=1))
     if over.size == 0 or slots >= cap:
-        return out
+        return out, seconds
     again = ChunkOutputs.empty(over.size, T, cap)
     advance(kernel, tau, init(over), inp.rows(over), k, again)
     est = np.full((B, T, cap, 3), np.nan)
     est[:, :, :slots] = out.est
     est[over] = again.est
-    return out._replace(est=est)
+    return out._replace(est=est), seconds

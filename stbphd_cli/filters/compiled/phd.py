@@ -58,6 +58,7 @@ class PhdConstants(NamedTuple):
     pseudo: bool
     likelihood: bool
     reweight: bool
+    max_weight: bool  # extraction: the heaviest component always, else those above `extract`
 
 
 class PhdState(NamedTuple):
@@ -457,10 +458,10 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         ):
                             st.status[b] = NOT_PD
                             break
-            # gm_phd.GmPhd.estimate: components above the threshold, heaviest first
+            # gm_phd.GmPhd.estimate: the heaviest, or the components above the threshold
             n = 0
             for j in range(J):
-                if w[j] > k.extract:
+                if (k.max_weight and j == 0) or (not k.max_weight and w[j] > k.extract):
                     if n < Kb:
                         for q in range(3):
                             out.est[b, t, n, q] = m[j, q]

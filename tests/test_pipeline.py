@@ -1,0 +1,144 @@
+"""The one pipeline (pipeline/): a trial's numbers depend only on (seed, trial) -- not on the
+chunk it runs in, the chunk size or the threads -- for every source and world; the closed
+loop without correction is the open loop; the flat measurement layouts join and split
+exactly; chunked Parquet is the whole; summation kernels equal numpy's."""
+
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stbphd_cli import results
+from stbphd_cli.io import ParquetChunks
+from stbphd_cli.jit import numpy_sum
+from stbphd_cli.pipeline import prepare, resolve, run_chunk
+from stbphd_cli.streams import MeasurementBatch
+
+TIMING = ("comp_time_s", "comp_time_per_step_us", "cog_time_s")
+HARD = ("loss=0.2", "sensor.clutter_rate=2", "T=1.5", "filter.kl_threshold=0.0")
+
+
+def columns(job, arrays) -> tuple[pd.DataFrame, pd.DataFrame]:
+    spec = job.spec
+    summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
+    steps = pd.DataFrame(results.step_columns(arrays, per_step))
+    rows = pd.DataFrame(results.summary_columns({}, arrays, summary))
+    drop = dict(columns=list(TIMING), errors="ignore")
+    return steps.drop(**drop), rows.drop(**drop)
+
+
+def chunked(job, trials) -> tuple[pd.DataFrame, pd.DataFrame]:
+    return columns(job, run_chunk(job, np.asarray(trials)))
+
+
+def assert_same(a, b) -> None:
+    for x, y in zip(a, b, strict=True):
+        pd.testing.assert_frame_equal(x.reset_index(drop=True), y.reset_index(drop=True))
+
+
+CASES = [
+    ("filter=stb_phd", *HARD),
+    ("filter=stb_phd", *HARD, "world=paper"),
+    ("filter=gm_phd", "world=paper", "T=1.5", "dropout=burst", "loss=0.3"),
+    ("filter=kf", "world=paper", "T=1.5", "world.mass_source=scale"),
+    ("filter=starting_point", "T=1.5", "meat=sim_blob"),
+    ("filter=stb_phd", "T=1.0", "controller=posture", "world=paper"),
+    ("filter=kf", "T=1.0", "mass=auto", "sensor.force_bias_std=1"),
+]
+
+
+@pytest.mark.parametrize("ov", CASES, ids=["-".join(c) for c in CASES])
+def test_a_trial_is_the_same_alone_and_in_any_chunk(make_cfg, ov):
+    """Every Parquet column but the timings: trial 5 alone equals trial 5 of a chunk of 7,
+    and chunks of two make the whole."""
+    job = prepare(resolve(make_cfg(*ov)))
+    whole = chunked(job, range(7))
+    alone = chunked(job, [5])
+    steps, rows = whole
+    assert_same(alone, (steps[steps.trial == 5], rows[rows.trial == 5]))
+    pairs = [chunked(job, [i, i + 1]) for i in (0, 2, 4)] + [chunked(job, [6])]
+    assert_same((pd.concat([p[0] for p in pairs]), pd.concat([p[1] for p in pairs])), whole)
+
+
+def test_threads_do_not_change_the_numbers(make_cfg, monkeypatch):
+    from stbphd_cli import jit
+
+    job = prepare(resolve(make_cfg(*HARD)))
+    two = chunked(job, range(9))
+    monkeypatch.setattr(jit, "threads", lambda: 1)
+    assert_same(chunked(job, range(9)), two)
+
+
+@pytest.mark.parametrize("world", ["ideal", "paper"])
+def test_closed_loop_with_no_correction_is_the_open_loop(make_cfg, world):
+    """The closed-loop driver (a filter step at a time, the controller in the loop) with a
+    controller that never tilts reproduces the one-way pipeline exactly: the same stages."""
+    from stbphd_cli.pipeline.closed import run_closed
+    from stbphd_cli.sim.controller import NoCorrection
+
+    ov = (f"world={world}", "T=1.5", "loss=0.1", "sensor.clutter_rate=0.5")
+    job = prepare(resolve(make_cfg(*ov)))
+    open_loop = columns(job, run_chunk(job, np.arange(4)))
+    closed = columns(job, run_closed(replace(job, controller=NoCorrection()), np.arange(4)))
+    assert_same(closed, open_loop)
+
+
+def test_run_job_chunks_do_not_change_the_files(make_cfg, tmp_path):
+    from stbphd_cli.run import run_job
+
+    out = {}
+    for chunk in (3, 1024):
+        cfg = make_cfg("trials=7", f"chunk={chunk}", "progress=false", *HARD[:2])
+        run_job(cfg, tmp_path / str(chunk))
+        out[chunk] = [
+            pd.read_parquet(tmp_path / str(chunk) / f).drop(columns=list(TIMING), errors="ignore")
+            for f in ("summary.parquet", "trials.parquet")
+        ]
+    assert_same(out[3], out[1024])
+
+
+def test_times_are_each_trials_own(make_cfg):
+    """comp_time_s is measured per trial (one timed kernel call each), not a chunk's time
+    divided by its trials: the trials of one chunk have different times."""
+    job = prepare(resolve(make_cfg("T=2")))
+    a = run_chunk(job, np.arange(20))
+    assert (a.seconds > 0).all() and np.unique(a.seconds).size > 10
+
+
+def test_steps_join_into_the_flat_layout():
+    rng = np.random.default_rng(0)
+    B, N = 3, 5
+    counts = rng.integers(0, 3, size=(B, N))
+    steps = []
+    for k in range(N):
+        n = counts[:, k]
+        off = np.concatenate([[0], np.cumsum(n)])
+        obs = rng.normal(size=(int(off[-1]), 3))
+        f = rng.normal(size=(B, 1, 3))
+        steps.append(MeasurementBatch(f, f, obs, np.stack([off[:-1], off[1:]], 1),
+                                      np.ones((B, 1), bool), n[:, None] > 0))  # fmt: skip
+    joined = MeasurementBatch.join_steps(steps)
+    np.testing.assert_array_equal(joined.n_obs, counts)
+    for b in range(B):
+        for k in range(N):
+            s = steps[k]
+            want = s.obs[s.off[b, 0] : s.off[b, 1]]
+            got = joined.obs[joined.off[b, k] : joined.off[b, k + 1]]
+            np.testing.assert_array_equal(got, want)
+    assert joined.off[0, 0] == 0 and (joined.off[1:, 0] == joined.off[:-1, -1]).all()
+
+
+def test_chunked_parquet_is_the_whole(tmp_path):
+    df = pd.DataFrame({"a": np.arange(10), "b": np.linspace(0, 1, 10)})
+    with ParquetChunks(tmp_path / "x.parquet", "cfg: 1", "h") as w:
+        w.write(df.iloc[:4])
+        w.write(df.iloc[4:])
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "x.parquet"), df)
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097])
+def test_pairwise_sum_is_numpys(n):
+    a = np.random.default_rng(n).normal(size=n) * 1e3
+    assert numpy_sum(a) == np.sum(a)
