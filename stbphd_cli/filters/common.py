@@ -16,6 +16,7 @@ from typing import List, Optional
 import numpy as np
 
 from stbphd_cli.fields import param
+from stbphd_cli.filters.compiled import ChunkInputs
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.units import from_cm
 
@@ -160,3 +161,21 @@ def needs_birth(birth_weight: float, total: float, extract: float) -> bool:
     only re-acquires a lost track -- added while the total weight / existence / mass is
     below the extraction threshold, at the last belief."""
     return birth_weight > 0 and total < extract
+
+
+def one_step_inputs(
+    u: np.ndarray | None, Z: np.ndarray, held: np.ndarray, noise: np.ndarray
+) -> ChunkInputs:
+    """One step of one trial as a chunk kernel's inputs (a ChunkFilter's `step`): the control
+    u (3,), or None for a lost step (the held control `held` fills the unread row, and the
+    step has no observations), the observation set Z (M, 3), noise (1, 2) = [q, q_miss]."""
+    Z = np.ascontiguousarray(np.asarray(Z, dtype=float).reshape(-1, 3))
+    have = u is not None
+    return ChunkInputs(
+        (u if have else held).reshape(1, 1, 3),
+        np.array([[have]]),
+        Z,
+        np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+        noise,
+        np.zeros(1, dtype=np.uint64),
+    )

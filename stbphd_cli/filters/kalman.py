@@ -1,10 +1,11 @@
 """Sanity baselines: single-Gaussian filters with the force as control input.
 
-- `kf`: the Kalman filter (Joseph form), compiled (kernels.kf_streams) and batched over
+- `kf`: the Kalman filter (Joseph form), compiled (compiled/kf.py) and batched over
   trials like gm_phd; filterpy's KalmanFilter is its independent oracle in the tests.
 - `ukf`: the unscented Kalman filter (Julier & Uhlmann 2004) with filterpy's Merwe scaled
-  sigma points and unscented transform. The CoG model is linear, so the UKF equals the KF up
-  to rounding; it is here because a reader expects it.
+  sigma points and unscented transform, compiled (compiled/ukf.py); filterpy itself is its
+  oracle (`reference_step`). The CoG model is linear, so the UKF equals the KF up to
+  rounding; it is here because a reader expects it.
 - `starting_point` (starting_point.py) shares the state and the missing-data rule.
 
 Data association for these one-target filters: the observation with the smallest
@@ -28,9 +29,11 @@ from stbphd_cli.filters.common import (
     gate_threshold,
     missing_cov,
     nearest_in_gate,
+    one_step_inputs,
 )
-from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
+from stbphd_cli.filters.compiled import ChunkOutputs, advance
 from stbphd_cli.filters.compiled.kf import KfConstants, kf_advance, kf_state
+from stbphd_cli.filters.compiled.ukf import UkfConstants, ukf_advance
 from stbphd_cli.filters.gaussian import kf_predict
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.registry import FILTERS
@@ -126,18 +129,9 @@ class CompiledGaussian(ChunkFilter, SingleGaussian):
 
     def step(self, s: GaussState, u: np.ndarray | None, Z: np.ndarray):
         """One step: the kernel on a one-step stream from the state."""
-        Z = np.ascontiguousarray(np.asarray(Z, dtype=float).reshape(-1, 3))
-        have = u is not None
         st = kf_state(s.m[None], s.P)
         st.last_u[0] = s.last_u
-        inp = ChunkInputs(
-            (u if have else s.last_u).reshape(1, 1, 3),
-            np.array([[have]]),
-            Z,
-            np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
-            self.noise(1),
-            np.zeros(1, dtype=np.uint64),
-        )
+        inp = one_step_inputs(u, Z, s.last_u, self.noise(1))
         out = ChunkOutputs.empty(1, 1, 1)
         advance(self.KERNEL, self.model.tau, st, inp, self.constants(), out)
         m, P = st.m[0], st.P[0]
@@ -155,8 +149,14 @@ class Kf(CompiledGaussian):
 
 @FILTERS.register("ukf")
 @dataclass(frozen=True)
-class Ukf(SingleGaussian):
+class Ukf(CompiledGaussian):
+    """The UKF: `step`, `run` and `run_chunk` are the compiled kernel (compiled/ukf.py);
+    `reference_step` (filterpy's sigma points and unscented transform, `predict` and
+    `update` below) is its test oracle."""
+
     Params: ClassVar[type] = UkfParams
+    UPDATES: ClassVar[bool] = True
+    KERNEL: ClassVar = staticmethod(ukf_advance)
     points: object = None  # filterpy.kalman.MerweScaledSigmaPoints
 
     @staticmethod
@@ -164,6 +164,22 @@ class Ukf(SingleGaussian):
         from filterpy.kalman import MerweScaledSigmaPoints
 
         return {"points": MerweScaledSigmaPoints(6, float(p.alpha), float(p.beta), float(p.kappa))}
+
+    def constants(self) -> UkfConstants:
+        """filterpy's weights and the spread n + lambda of its sigma points, as it computes
+        them (MerweScaledSigmaPoints.sigma_points)."""
+        pts = self.points
+        lambda_ = pts.alpha**2 * (pts.n + pts.kappa) - pts.n
+        return UkfConstants(
+            self.model.kinematic, self.model.R, self.gate, pts.Wm, pts.Wc, float(lambda_ + pts.n)
+        )
+
+    def reference_step(
+        self, s: GaussState, u: np.ndarray | None, Z: np.ndarray
+    ) -> tuple[GaussState, StepOutput]:
+        """One step in Python with filterpy (predict, then update if the F/T sample
+        arrived): the compiled kernel's test oracle."""
+        return SingleGaussian.step(self, s, u, Z)
 
     def predict(self, m, P, u, Q):
         """Sigma points through x' = F x + B u, then the unscented transform (+ Q)."""
