@@ -10,10 +10,8 @@ import numpy as np
 
 from stbphd_cli.filters import collect
 from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
-from stbphd_cli.sim.scenario import simulate, trial_rngs
-from stbphd_cli.sim.sensors import sense
-from stbphd_cli.streams import MeasurementBatch, control_input
-from stbphd_cli.trial import build_filter, prior
+from stbphd_cli.pipeline.single import trial_inputs
+from stbphd_cli.streams import MeasurementBatch
 
 
 @dataclass
@@ -36,14 +34,11 @@ def chunk(make_cfg, name: str, ov, trials) -> Chunk:
     cfg = make_cfg(f"filter={name}", *ov)
     filts, metas, us, noise, m0s, batches = [], [], [], [], [], []
     for trial in trials:
-        rngs = trial_rngs(0, trial)
-        truth = simulate(cfg, rngs)
-        meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-        filt, model = build_filter(cfg, truth.mass)
-        m0, P0 = prior(cfg, truth, rngs["filter"])
+        i = trial_inputs(cfg, trial)
+        filt, meas, m0, P0 = i.filt, i.meas, i.m0, i.P0
         filts.append(filt)
         metas.append(meas)
-        us.append(control_input(meas.force, model.mass))
+        us.append(i.u)
         noise.append(filt.noise(1)[0])
         m0s.append(m0)
         batches.append(MeasurementBatch.of(meas))

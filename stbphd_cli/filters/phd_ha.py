@@ -150,7 +150,12 @@ class PhdHa(ChunkFilter):
     def constants(self) -> PhdHaConstants:
         """The constants of the compiled kernel (compiled/phd_ha.py)."""
         return PhdHaConstants(
-            self.model.kinematic, *self.phd.mixture_constants(), self.b, self.floor, self.gate
+            self.model.kinematic,
+            *self.phd.mixture_constants(),
+            self.b,
+            self.floor,
+            self.gate,
+            self.phd.max_weight,
         )
 
     def initial_state(self, m0: np.ndarray, P0: np.ndarray, seeds=None):

@@ -61,6 +61,7 @@ class PhdHaConstants(NamedTuple):
     forgetting: float  # b of the Sage-Husa weights
     floor: float  # r_floor (m^2): the least eigenvalue of the adapted R
     gate: float  # chi-square gate on the squared Mahalanobis distance
+    max_weight: bool  # extraction: the heaviest component always
 
 
 class PhdHaState(NamedTuple):
@@ -234,13 +235,13 @@ def predict_mixture(w, m, P, J, last_u, anchor, b_pos, b_vel, tau, Q, k, pw, pm,
 
 
 @inner
-def write_estimates(w, m, P, J, extract, out, b, t):
-    """gm_phd.GmPhd.estimate into step t of trial b: the components with w > extract
-    (heaviest first; n_est counts them all, est holds the first S), the heaviest's position
-    covariance."""
+def write_estimates(w, m, P, J, extract, max_weight, out, b, t):
+    """gm_phd.GmPhd.estimate into step t of trial b: the heaviest component (max_weight) or
+    the components with w > extract (heaviest first; n_est counts them all, est holds the
+    first S), the heaviest's position covariance."""
     n = 0
     for j in range(J):
-        if w[j] > extract:
+        if (max_weight and j == 0) or (not max_weight and w[j] > extract):
             if n < out.est.shape[2]:
                 for q in range(3):
                     out.est[b, t, n, q] = m[j, q]
@@ -321,6 +322,6 @@ def phd_ha_advance(b0, b1, tau, st, inp, k, out):
             if not ok:
                 st.status[b] = NOT_PD
                 break
-            write_estimates(w, m, P, J, k.extract, out, b, t)
+            write_estimates(w, m, P, J, k.extract, k.max_weight, out, b, t)
         st.J[b] = J
         st.k[b] = n
