@@ -109,7 +109,7 @@ RUN = [
     ("recording.force_sign=2", "recording.force_sign=2.0: must be 1 or -1"),
     ("recording.wrench_frame=up", "recording.wrench_frame='up': must be sensor or world"),
     ("recording.force_bias_n=[1,nan,1]", "recording.force_bias_n=[1.0, nan, 1.0]: must be"),
-    ("engine=batched filter=lmb", "engine=batched: cannot run this job"),
+    ("engine=batched dynamics=lattice", "engine=batched: cannot run this job"),
 ]
 
 

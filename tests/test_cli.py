@@ -90,7 +90,7 @@ def test_same_command_gives_identical_data(tmp_path):
         ("loss=abc", "loss=abc"),
         ("seed=-1", "seed=-1: must be >= 0"),
         ("engine=fast", "engine='fast': must be auto, batched or per_trial"),
-        ("engine=batched filter=lmb", "engine=batched: cannot run this job (filter=lmb has no"),
+        ("engine=batched dynamics=lattice", "cannot run this job (dynamics=lattice has no"),
         ("chunk=0", "chunk=0: must be >= 1"),
     ],
 )

@@ -98,7 +98,7 @@ def test_run_job_chunks_do_not_change_the_files(make_cfg, tmp_path):
 
 def test_engine_refuses_what_it_cannot_batch(make_cfg):
     assert "no batched integrator" in engine.supports(resolve(make_cfg("dynamics=lattice")))
-    assert "no batched kernel" in engine.supports(resolve(make_cfg("filter=lmb")))
+    assert "no batched kernel" in engine.supports(resolve(make_cfg("filter=smc_phd")))
     assert "closed loop" in engine.supports(resolve(make_cfg("controller=posture")))
 
 

@@ -14,22 +14,34 @@ correspondingly weighted mixture of its missed / updated densities. With one or 
 and a handful of gated observations the hypotheses are enumerated exactly (Reuter et al. use
 Murty's algorithm to truncate them for many targets).
 
+Capacities (the compiled kernel's state is of fixed size; this reference keeps the same
+rules, so the two agree): at most `max_tracks` tracks (at capacity no birth is added); a
+track takes at most `max_gated` observations a step into its hypotheses (the nearest inside
+its gate, ties by index), so a step has at most (2 + max_gated)^max_tracks hypotheses; a
+track whose every component falls below the prune threshold is dropped.
+
 Heavy-tailed observation noise (`noise_scales`, `noise_weights`): e ~ sum_c pi_c N(0, s_c R),
 the finite scale-mixture approximation of a Student-t used by the MGSTM family; every track
 component is updated under every noise component. The default is plain Gaussian noise.
+
+Code: `LmbReference` is the readable Python recursion (predict, update, step), kept as the
+test oracle of the compiled chunk kernel (compiled/lmb.py) that `Lmb` runs: `Lmb.run`,
+`run_chunk` and `Lmb.step` (one kernel step, for the closed loop) give the reference's numbers
+(tests/test_compiled_lmb.py).
 """
 
 from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar, List
 
 import numpy as np
 from scipy.special import logsumexp
 
 from stbphd_cli.fields import param
-from stbphd_cli.filters import NAN3, NAN33, FilterBase, StepOutput
+from stbphd_cli.filters import NAN3, NAN33, ChunkFilter, FilterBase, StepOutput
 from stbphd_cli.filters.common import (
     LOG_TINY,
     RfsParams,
@@ -37,17 +49,20 @@ from stbphd_cli.filters.common import (
     clutter_intensity,
     gate_field,
     gate_threshold,
-    mahalanobis2,
     missing_cov,
     needs_birth,
     track_prune_field,
 )
+from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
+from stbphd_cli.filters.compiled.lmb import LmbConstants, lmb_advance, lmb_prior, lmb_state
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
+    gain_terms,
     kf_predict,
     kf_update_terms,
     log_likelihoods,
     prune_merge_cap,
+    quad,
     updated_means,
 )
 from stbphd_cli.filters.model import LinearModel
@@ -64,6 +79,15 @@ class LmbParams(RfsParams):
     )
     track_prune: float = track_prune_field()
     gate_prob: float = gate_field(0.9999)
+    max_tracks: int = param(
+        4, ge=1, le=8, doc="most tracks at once (the state's capacity); at it no birth is added"
+    )
+    max_gated: int = param(
+        4, ge=1, le=8, doc="most observations a track is associated with a step: the nearest"
+    )
+
+
+MAX_HYPOTHESES = 2**20  # (2 + max_gated)^max_tracks: the joint hypotheses a step may need
 
 
 @dataclass(frozen=True)
@@ -81,6 +105,23 @@ class LmbState:
     anchor: np.ndarray
 
 
+def gated_observations(
+    Z: np.ndarray, m: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float, cap: int
+) -> list[int]:
+    """The indices (ascending) of the observations Z (M, 3) within the chi-square gate
+    (z - H m)^T S^-1 (z - H m) <= gate of N(m, P), S = H P H^T + R, at most `cap` of them:
+    the nearest (ties: the lower index). S^-1 from the compiled gain terms (the kernel's
+    arithmetic, so the two gate alike)."""
+    if Z.shape[0] == 0:
+        return []
+    z_pred, _, S_inv, _, _ = gain_terms(m[None], P[None], H, R)
+    d2 = np.array([quad(z - z_pred[0], S_inv[0]) for z in Z])
+    idx = np.flatnonzero(d2 <= gate)
+    if idx.size > cap:
+        idx = np.sort(idx[np.argsort(d2[idx], kind="stable")[:cap]])
+    return [int(i) for i in idx]
+
+
 def bernoulli_options(n_tracks: int, gated: list[list[int]]) -> list[tuple]:
     """Every joint hypothesis: per track -2 (absent), -1 (missed) or an observation index,
     with no observation used twice."""
@@ -93,9 +134,11 @@ def bernoulli_options(n_tracks: int, gated: list[list[int]]) -> list[tuple]:
     return out
 
 
-@FILTERS.register("lmb")
 @dataclass(frozen=True)
-class Lmb(FilterBase):
+class LmbReference(FilterBase):
+    """The LMB recursion in Python, step by step: the readable reference and the test oracle
+    of the compiled kernel (Lmb)."""
+
     Params: ClassVar[type] = LmbParams
     CHECKS: ClassVar[tuple] = (
         (
@@ -103,10 +146,16 @@ class Lmb(FilterBase):
             "one weight per entry of noise_scales",
             lambda p: len(p.noise_weights) == len(p.noise_scales),
         ),
+        (
+            "max_gated",
+            f"such that (2 + max_gated)^max_tracks <= {MAX_HYPOTHESES} joint hypotheses",
+            lambda p: (2 + p.max_gated) ** p.max_tracks <= MAX_HYPOTHESES,
+        ),
     )
 
     model: LinearModel
     Q_missing: np.ndarray
+    q_miss: float  # sigma_miss^2: Q_missing = q_miss G G^T
     p_survival: float
     p_detect: float
     log_kappa: float
@@ -116,13 +165,15 @@ class Lmb(FilterBase):
     log_pi: np.ndarray
     prune: float
     merge: float
-    cap: int
+    max_components: int
     track_prune: float
     extract_threshold: float
     gate: float
+    max_tracks: int
+    max_gated: int
 
     @classmethod
-    def build(cls, p, model: LinearModel) -> "Lmb":
+    def build(cls, p, model: LinearModel) -> "LmbReference":
         if len(p.noise_scales) != len(p.noise_weights):
             raise ValueError("filter.noise_scales and filter.noise_weights differ in length")
         kappa = clutter_intensity(p)
@@ -130,6 +181,7 @@ class Lmb(FilterBase):
         return cls(
             model,
             missing_cov(model, p),
+            float(p.missing_accel_std) ** 2,
             float(p.p_survival),
             float(p.p_detect),
             np.log(kappa) if kappa > 0 else LOG_TINY,
@@ -143,6 +195,8 @@ class Lmb(FilterBase):
             float(p.track_prune),
             float(p.extract_threshold),
             gate_threshold(p.gate_prob),
+            int(p.max_tracks),
+            int(p.max_gated),
         )
 
     def init(
@@ -162,7 +216,10 @@ class Lmb(FilterBase):
                 Track(t.label, self.p_survival * t.r, GaussianMixture(t.gm.weights, m, P))
             )
         label = s.next_label
-        if needs_birth(self.birth_r, sum(t.r for t in tracks), self.extract_threshold):
+        total = sum(t.r for t in tracks)
+        if len(tracks) < self.max_tracks and needs_birth(
+            self.birth_r, total, self.extract_threshold
+        ):
             gm = GaussianMixture(np.ones(1), s.anchor[None].copy(), self.birth_cov[None].copy())
             tracks.append(Track(label, self.birth_r, gm))
             label += 1
@@ -194,12 +251,11 @@ class Lmb(FilterBase):
         for t in s.tracks:
             log_q, posts = self.track_update(t.gm, Z) if M else (np.zeros(0), [])
             upd.append((log_q, posts))
-            # Gate on the mixture's moment-matched prediction.
+            # Gate on the heaviest component, under the widest noise component.
             j = int(np.argmax(t.gm.weights))
-            S = mdl.H @ t.gm.covs[j] @ mdl.H.T + mdl.R * self.scales.max()
-            y = Z - mdl.H @ t.gm.means[j]
-            d2 = mahalanobis2(y, S) if M else np.zeros(0)
-            gated.append([int(i) for i in np.flatnonzero(d2 <= self.gate)])
+            R_gate = mdl.R * self.scales.max()
+            m_j, P_j = t.gm.means[j], t.gm.covs[j]
+            gated.append(gated_observations(Z, m_j, P_j, mdl.H, R_gate, self.gate, self.max_gated))
         hyps = bernoulli_options(len(s.tracks), gated)
         logw = np.empty(len(hyps))
         for h, combo in enumerate(hyps):
@@ -231,9 +287,9 @@ class Lmb(FilterBase):
                 np.concatenate([p.means for p in parts]),
                 np.concatenate([p.covs for p in parts]),
             )
-            tracks.append(
-                Track(t.label, min(r, 1.0), prune_merge_cap(gm, self.prune, self.merge, self.cap))
-            )
+            gm = prune_merge_cap(gm, self.prune, self.merge, self.max_components)
+            if gm.size:  # else every component fell below the prune threshold: dropped
+                tracks.append(Track(t.label, min(r, 1.0), gm))
         return LmbState(tuple(tracks), s.next_label, s.last_u, s.anchor)
 
     def step(self, s: LmbState, u: np.ndarray | None, Z: np.ndarray) -> tuple[LmbState, StepOutput]:
@@ -248,3 +304,95 @@ class Lmb(FilterBase):
         anchor = conf[0].gm.means[heads[0]]
         s = LmbState(s.tracks, s.next_label, s.last_u, anchor)
         return s, StepOutput(est, conf[0].gm.covs[heads[0], :3, :3], np.nan, False, NAN3)
+
+
+@FILTERS.register("lmb")
+@dataclass(frozen=True)
+class Lmb(ChunkFilter, LmbReference):
+    """The LMB filter as the compiled chunk kernel (compiled/lmb.py): `run` and `run_chunk`
+    run whole streams, `step` one step of the kernel from an LmbState (the closed loop);
+    predict / update stay LmbReference's (Python)."""
+
+    KERNEL: ClassVar = staticmethod(lmb_advance)
+
+    @property
+    def cap(self) -> int:
+        """The most estimates a step extracts: one per track."""
+        return self.max_tracks
+
+    @cached_property
+    def kernel_constants(self) -> LmbConstants:
+        mdl = self.model
+        return LmbConstants(
+            mdl.kinematic,
+            mdl.R,
+            self.scales,
+            self.log_pi,
+            self.birth_cov,
+            self.p_survival,
+            self.p_detect,
+            self.log_kappa,
+            self.birth_r,
+            self.prune,
+            self.merge,
+            self.max_components,
+            self.track_prune,
+            self.extract_threshold,
+            self.gate,
+            self.max_tracks,
+            self.max_gated,
+        )
+
+    def constants(self) -> LmbConstants:
+        return self.kernel_constants
+
+    def initial_state(self, m0: np.ndarray, P0: np.ndarray, seeds=None):
+        """The prior of B trials in the kernel's layout (compiled/lmb.py: lmb_prior)."""
+        return lmb_prior(m0, P0, self.constants())
+
+    def to_kernel(self, s: LmbState):
+        """An LmbState as the kernel's state of one trial."""
+        k, cap = self.constants(), self.max_components
+        if len(s.tracks) > self.max_tracks or any(t.gm.size > cap for t in s.tracks):
+            raise ValueError(
+                f"an LMB state of {len(s.tracks)} tracks exceeds max_tracks={self.max_tracks} "
+                f"or max_components={cap}"
+            )
+        st = lmb_state(1, k)
+        st.n[0], st.next_label[0] = len(s.tracks), s.next_label
+        st.last_u[0], st.anchor[0] = s.last_u, s.anchor
+        for i, t in enumerate(s.tracks):
+            rows = slice(i * cap, i * cap + t.gm.size)
+            st.label[0, i], st.r[0, i], st.J[0, i] = t.label, t.r, t.gm.size
+            st.w[0, rows], st.m[0, rows], st.P[0, rows] = t.gm.weights, t.gm.means, t.gm.covs
+        return st
+
+    def from_kernel(self, st, b: int = 0) -> LmbState:
+        """Trial b of the kernel's state as an LmbState."""
+        cap, tracks = self.max_components, []
+        for i in range(int(st.n[b])):
+            rows = slice(i * cap, i * cap + int(st.J[b, i]))
+            gm = GaussianMixture(st.w[b, rows].copy(), st.m[b, rows].copy(), st.P[b, rows].copy())
+            tracks.append(Track(int(st.label[b, i]), float(st.r[b, i]), gm))
+        return LmbState(
+            tuple(tracks), int(st.next_label[b]), st.last_u[b].copy(), st.anchor[b].copy()
+        )
+
+    def step(self, s: LmbState, u: np.ndarray | None, Z: np.ndarray) -> tuple[LmbState, StepOutput]:
+        """One step: the kernel on a one-step stream from the state."""
+        Z = np.ascontiguousarray(np.asarray(Z, dtype=float).reshape(-1, 3))
+        have = u is not None
+        st = self.to_kernel(s)
+        inp = ChunkInputs(
+            np.asarray(u if have else s.last_u, dtype=float).reshape(1, 1, 3),
+            np.array([[have]]),
+            Z,
+            np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+            self.noise(1),
+            np.zeros(1, dtype=np.uint64),
+        )
+        out = ChunkOutputs.empty(1, 1, self.cap)
+        advance(self.KERNEL, self.model.tau, st, inp, self.constants(), out)
+        n = int(out.n_est[0, 0])
+        est = out.est[0, 0, :n].copy()
+        return self.from_kernel(st), StepOutput(est, out.est_cov[0, 0].copy(), np.nan, False, NAN3)
