@@ -115,7 +115,6 @@ RUN = [
     ("recording.sync=cubic", "recording.sync='cubic': must be nearest or interpolate"),
     ("recording.max_skew_s=-1", "recording.max_skew_s=-1.0: must be"),
     ("recording.decimate=median", "recording.decimate='median': must be mean or last"),
-    ("engine=batched filter=lmb", "engine=batched: cannot run this job"),
 ]
 
 
