@@ -50,6 +50,11 @@ STREAM = {
     "dropout": 14,
     "filter.prior": 15,
     "filter.particles": 16,
+    "filter.smc.noise": 17,
+    "filter.smc.birth": 18,
+    "filter.smc.resample": 19,
+    "filter.smc.reseed": 20,
+    "filter.smc.roughen": 21,
 }
 
 

@@ -111,8 +111,8 @@ def smc_invariant(filt, state, clean):
     the weights are equal; clean: the mass (expected target number) is one."""
     assert (state.w >= 0).all() and state.X.shape == (state.w.size, 6)
     mass = state.w.sum()
-    if np.ptp(state.w) == 0:  # resampled
-        assert state.w.size == filt.particles * max(1, int(round(mass)))
+    if np.ptp(state.w) == 0:  # resampled (to at most max_targets targets' worth)
+        assert state.w.size == filt.particles * max(1, min(int(round(mass)), filt.max_targets))
     if clean:
         assert mass == pytest.approx(1.0, abs=1e-9)
 
