@@ -20,12 +20,25 @@ counts (n_est, particle numbers) are compared exactly.
 
 import numpy as np
 import pytest
+from numba import njit
+from scipy import stats
+from scipy.special import erfc
 
 from stbphd_cli import draws
 from stbphd_cli.filters import run_filter
 from stbphd_cli.filters import smc_phd as smc_module
 from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
-from stbphd_cli.filters.compiled.smc import psd_factor, smc_advance, smc_normals
+from stbphd_cli.filters.compiled.smc import (
+    ZIG_F,
+    ZIG_K,
+    ZIG_R,
+    ZIG_W,
+    normal_pair,
+    psd_factor,
+    smc_advance,
+    smc_normals,
+    split,
+)
 from stbphd_cli.plugins import load_plugins
 from stbphd_cli.sim.scenario import simulate, trial_rngs
 from stbphd_cli.sim.sensors import sense
@@ -40,7 +53,8 @@ SMALL = ("filter.particles=300", "filter.birth_particles=50")
 
 
 def setup(make_cfg, *ov, trial=0):
-    cfg = make_cfg("filter=smc_phd", *ov)
+    """A trial's stream and the filter; a later override of a key replaces an earlier one."""
+    cfg = make_cfg("filter=smc_phd", *{o.split("=")[0]: o for o in ov}.values())
     rngs = trial_rngs(0, trial)
     truth = simulate(cfg, rngs)
     meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
@@ -68,7 +82,13 @@ SCENARIOS = {
     "recovery": RECOVERY,
     "kinematic": ("filter.prediction=kinematic", "loss=0.2"),
     "reseed": WIDE,
-    "roughen": (*WIDE, "filter.reseed_ess=0", "sensor.obs_var_cm2=[0.01,0.01,0.01]"),
+    # R of 1 mm against a cloud of 8 cm: only the 3 births near the data carry weight
+    "roughen": (
+        *WIDE,
+        "filter.reseed_ess=0",
+        "filter.birth_particles=3",
+        "sensor.obs_var_cm2=[0.01,0.01,0.01]",
+    ),  # fmt: skip
 }
 
 
@@ -242,19 +262,51 @@ def test_capacity_rules(make_cfg, max_targets):
     assert sizes == want
 
 
+@njit
+def _block_normals(seed, strm, blocks):
+    k0, k1 = split(seed)
+    out = np.empty((blocks.size, 2))
+    for i in range(blocks.size):
+        out[i, 0], out[i, 1] = normal_pair(k0, k1, strm, blocks[i])
+    return out
+
+
 def test_draw_layout():
-    """Step 0 of a use is draws.normal's stream for trial 0 (the known-answer-tested
-    generator: normal j in slot j % 2 of block j // 2); the uses, steps and seeds give
-    different numbers."""
-    seed = 2**63 + 12345
+    """Normal j of a use at step k is slot j % 2 of counter block k 2^32 + j // 2; the uses,
+    steps and seeds give different numbers."""
+    seed, step = 2**63 + 12345, 9
     for use in ("noise", "birth", "reseed", "roughen"):
-        want = draws.normal(seed, [0], f"filter.smc.{use}", 7)[0]
-        np.testing.assert_array_equal(smc_normals(seed, use, 0, 7), want)
+        got = smc_normals(seed, use, step, 9)
+        blocks = step * 2**32 + np.arange(5)
+        want = _block_normals(np.uint64(seed), draws.STREAM[f"filter.smc.{use}"], blocks)
+        np.testing.assert_array_equal(got, want.ravel()[:9])
     x = [smc_normals(seed, use, 5, 6) for use in ("noise", "birth", "reseed", "roughen")]
     x += [smc_normals(seed, "noise", 6, 6), smc_normals(seed + 1, "noise", 5, 6)]
     assert len({tuple(v) for v in x}) == len(x)
-    big = smc_normals(7, "noise", 3, 200_000)
-    assert abs(big.mean()) < 0.01 and abs(big.std() - 1) < 0.01
+
+
+def test_ziggurat_tables():
+    """Every layer of the ziggurat has the base strip's area v (rectangle x_i (f(x_{i-1}) -
+    f(x_i)), x_0 = 0), so a uniform layer index is right; the tables are numpy's
+    (ziggurat_constants.h: ki_double[0], ki_double[2]) to rounding."""
+    x, f = ZIG_W * 2.0**52, ZIG_F
+    v = x[-1] * f[-1] + np.sqrt(np.pi / 2) * erfc(x[-1] / np.sqrt(2))
+    np.testing.assert_allclose(x[1:] * (f[:-1] - f[1:]), v, rtol=1e-12)
+    assert ZIG_W[0] * 2.0**52 * f[-1] == pytest.approx(v, rel=1e-15)
+    for i, numpy_k in ((0, 0x000EF33D8025EF6A), (2, 0x000C08BE98FBC6A8)):
+        assert abs(int(ZIG_K[i]) - numpy_k) < 1e-13 * 2**52
+
+
+def test_normals_are_standard_normal():
+    """4 million draws: Kolmogorov-Smirnov, the tail beyond the base strip's edge r (where
+    the ziggurat switches to Marsaglia's tail method) and beyond 4, within 4.5 standard
+    errors of N(0, 1)'s."""
+    z = np.concatenate([smc_normals(s, "noise", 3, 1_000_000) for s in range(4)])
+    assert stats.kstest(z, "norm").pvalue > 1e-3
+    for c in (1.0, float(ZIG_R), 4.0):
+        n, e = np.count_nonzero(np.abs(z) > c), 2 * stats.norm.sf(c) * z.size
+        assert abs(n - e) < 4.5 * np.sqrt(e)
+    assert abs(z.mean()) < 4.5 / np.sqrt(z.size) and abs(z.var() - 1) < 4.5 * np.sqrt(2 / z.size)
 
 
 def test_psd_factor():

@@ -20,22 +20,23 @@ the mass below the threshold (no resampling there, so births would pile up).
 
 Randomness (draws.py, Philox4x32-10): the key is the trial's seed inp.seeds[b], the counter
 (block, stream, 0) with the stream filter.smc.<use> (noise, birth, resample, reseed,
-roughen) and block = step * 2^32 + j. The j-th normal of a use at a step is slot j % 2 of block
-j // 2 (draws.normal_pair, Box-Muller): particle i's 3 noise normals are 3 i ..
-3 i + 2, a 6-vector's 6 i .. 6 i + 5; the prior cloud is the reseed stream at step 0; the
-resampling offset is slot 0 of block 0. So a trial's numbers are a function of its seed and
-its step count alone, and `smc_normals` / `smc_uniform` give the oracle the very numbers the
-kernel draws.
+roughen) and block = step * 2^32 + j. The j-th normal of a use at a step is the ziggurat of
+64-bit word j % 2 of block j // 2 (its rare retries in the counter's fourth word): particle
+i's 3 noise normals are 3 i .. 3 i + 2, a 6-vector's 6 i .. 6 i + 5; the prior cloud is the
+reseed stream at step 0; the resampling offset is slot 0 of block 0. So a trial's numbers
+are a function of its seed and its step count alone, and `smc_normals` / `smc_uniform` give
+the oracle the very numbers the kernel draws.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from stbphd_cli.draws import STREAM, key, normal_pair, uniform_pair
+from stbphd_cli.draws import STREAM, _u53, key, philox, uniform_pair
 from stbphd_cli.filters.compiled.algebra import cog_structure, control
 from stbphd_cli.jit import inner, on_threads, pairwise_sum
 
@@ -121,6 +122,108 @@ def _prior(b0, b1, seeds, m0, L0, N, X):
 # --- the draws -----------------------------------------------------------------------------
 
 
+def ziggurat_tables(layers: int = 256, r: float = 3.6541528853610088):
+    """Marsaglia & Tsang's ziggurat (J. Stat. Softw. 5(8), 2000) for N(0, 1) with 52-bit
+    magnitudes, as numpy's random_standard_normal lays it out: layer edges x_255 = r > ... >
+    x_1 > x_0 = 0 of equal area v = r f(r) + int_r^inf f (the base strip holds the tail), f(x)
+    = exp(-x^2 / 2); K[i] = 2^52 x_{i-1} / x_i (K[0] = 2^52 r / (v / f(r))), W[i] = x_i / 2^52
+    (W[0] = v / f(r) / 2^52), F[i] = f(x_i). (Equal to numpy's tables to ~1e-14.)"""
+    f = lambda x: math.exp(-0.5 * x * x)  # noqa: E731
+    v = r * f(r) + math.sqrt(math.pi / 2) * math.erfc(r / math.sqrt(2))
+    x = np.zeros(layers)
+    x[-1] = r
+    for i in range(layers - 2, 0, -1):
+        x[i] = math.sqrt(-2.0 * math.log(v / x[i + 1] + f(x[i + 1])))
+    m, q = 2.0**52, v / f(r)
+    K = np.zeros(layers, dtype=np.uint64)
+    K[0] = np.uint64(r / q * m)
+    K[2:] = [np.uint64(x[i - 1] / x[i] * m) for i in range(2, layers)]
+    W = x / m
+    W[0] = q / m
+    F = np.array([f(xi) for xi in x])
+    return K, W, F, r
+
+
+ZIG_K, ZIG_W, ZIG_F, ZIG_R = ziggurat_tables()
+_LO, _S32, _M52 = np.uint64(0xFFFFFFFF), np.uint64(32), np.uint64(0x000FFFFFFFFFFFFF)
+
+
+@inner
+def word(k0, k1, strm, block, slot, attempt):
+    """64-bit word `slot` (0: words 0, 1; 1: words 2, 3) of Philox counter (block, stream,
+    attempt): attempt 0 is a normal's own draw, 1, 2, ... its retries (the counter's fourth
+    word, draws.py's trial word, is always 0 otherwise in these streams)."""
+    b = np.uint64(block)
+    a0, a1, a2, a3 = philox(k0, k1, b & _LO, b >> _S32, np.uint64(strm), np.uint64(attempt))
+    return ((a0 << _S32) | a1) if slot == 0 else ((a2 << _S32) | a3)
+
+
+@inner
+def unit(r):
+    """A uniform in [0, 1) from a 64-bit word, as draws._u53 makes one from two 32-bit."""
+    return _u53(r >> _S32, r & _LO)
+
+
+@inner
+def ziggurat(k0, k1, strm, block, slot, r):
+    """N(0, 1) from the 64-bit word r (word `slot` of the counter block), numpy's ziggurat:
+    8 bits pick the layer, 1 the sign, 52 the magnitude; inside the layer's rectangle (99 %)
+    that is the draw, else ziggurat_edge."""
+    idx = r & np.uint64(0xFF)
+    rabs = (r >> np.uint64(9)) & _M52
+    if rabs < ZIG_K[idx]:
+        x = float(rabs) * ZIG_W[idx]
+        return -x if (r >> np.uint64(8)) & np.uint64(1) else x
+    return ziggurat_edge(k0, k1, strm, block, slot, r)
+
+
+@inner
+def ziggurat_edge(k0, k1, strm, block, slot, r):
+    """ziggurat's rare rest (kept out of its fast path): the wedge test or, in the base
+    strip, Marsaglia's tail beyond r, with the words of the retries (attempt 1, 2, ...) in
+    turn, and a fresh start if rejected."""
+    attempt = 0
+    while True:
+        idx = r & np.uint64(0xFF)
+        negative = (r >> np.uint64(8)) & np.uint64(1)
+        rabs = (r >> np.uint64(9)) & _M52
+        x = float(rabs) * ZIG_W[idx]
+        if negative:
+            x = -x
+        if rabs < ZIG_K[idx]:
+            return x
+        if idx == 0:  # the tail beyond r: x = r + e / r, accepted if 2 e' > (e / r)^2
+            while True:
+                xx = -np.log1p(-unit(word(k0, k1, strm, block, slot, attempt + 1))) / ZIG_R
+                yy = -np.log1p(-unit(word(k0, k1, strm, block, slot, attempt + 2)))
+                attempt += 2
+                if yy + yy > xx * xx:
+                    return -(ZIG_R + xx) if negative else ZIG_R + xx
+        attempt += 1
+        u = unit(word(k0, k1, strm, block, slot, attempt))
+        if (ZIG_F[idx - 1] - ZIG_F[idx]) * u + ZIG_F[idx] < np.exp(-0.5 * x * x):
+            return x
+        attempt += 1
+        r = word(k0, k1, strm, block, slot, attempt)
+
+
+@inner
+def normal_pair(k0, k1, strm, block):
+    """The two normals of a counter block: the ziggurat of its two 64-bit words (about twice
+    as fast as draws.normal_pair's Box-Muller log, sqrt and sincos, the kernel's main cost);
+    both inside their rectangles (98 %) in one test."""
+    b = np.uint64(block)
+    a0, a1, a2, a3 = philox(k0, k1, b & _LO, b >> _S32, np.uint64(strm), np.uint64(0))
+    r, s = (a0 << _S32) | a1, (a2 << _S32) | a3
+    i, j = r & np.uint64(0xFF), s & np.uint64(0xFF)
+    ra, sa = (r >> np.uint64(9)) & _M52, (s >> np.uint64(9)) & _M52
+    if ra < ZIG_K[i] and sa < ZIG_K[j]:
+        x, y = float(ra) * ZIG_W[i], float(sa) * ZIG_W[j]
+        x = -x if (r >> np.uint64(8)) & np.uint64(1) else x
+        return x, (-y if (s >> np.uint64(8)) & np.uint64(1) else y)
+    return ziggurat(k0, k1, strm, block, 0, r), ziggurat(k0, k1, strm, block, 1, s)
+
+
 @inner
 def split(seed):
     """The Philox key (k0, k1) of a uint64 seed (draws.key)."""
@@ -131,7 +234,7 @@ def split(seed):
 def six_normals(k0, k1, strm, base, i, nz):
     """nz[:6] = normals 6 i .. 6 i + 5 of the stream at the step whose first block is base."""
     for j in range(3):
-        a, c = normal_pair(k0, k1, 0, strm, base + 3 * i + j)
+        a, c = normal_pair(k0, k1, strm, base + 3 * i + j)
         nz[2 * j] = a
         nz[2 * j + 1] = c
 
@@ -140,14 +243,14 @@ def six_normals(k0, k1, strm, base, i, nz):
 def pair_normals(k0, k1, strm, base, p, both, nz):
     """The 3-normals of particles 2 p (nz[:3]) and, if both, 2 p + 1 (nz[3:]): normals 6 p ..
     6 p + 5, blocks 3 p .. 3 p + 2 (the last not drawn for a lone particle)."""
-    a, c = normal_pair(k0, k1, 0, strm, base + 3 * p)
+    a, c = normal_pair(k0, k1, strm, base + 3 * p)
     nz[0] = a
     nz[1] = c
-    a, c = normal_pair(k0, k1, 0, strm, base + 3 * p + 1)
+    a, c = normal_pair(k0, k1, strm, base + 3 * p + 1)
     nz[2] = a
     nz[3] = c
     if both:
-        a, c = normal_pair(k0, k1, 0, strm, base + 3 * p + 2)
+        a, c = normal_pair(k0, k1, strm, base + 3 * p + 2)
         nz[4] = a
         nz[5] = c
 
@@ -156,7 +259,7 @@ def pair_normals(k0, k1, strm, base, p, both, nz):
 def _normals(k0, k1, strm, step, out):
     base = step * STEP
     for j in range(0, out.shape[0], 2):
-        a, c = normal_pair(k0, k1, 0, strm, base + j // 2)
+        a, c = normal_pair(k0, k1, strm, base + j // 2)
         out[j] = a
         if j + 1 < out.shape[0]:
             out[j + 1] = c
