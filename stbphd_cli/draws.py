@@ -64,6 +64,11 @@ STREAM = {
     "world.volume": 28,
     "sensor.camera_prior": 29,
     "dynamics.disturbance_f": 30,
+    "filter.smc.noise": 31,
+    "filter.smc.birth": 32,
+    "filter.smc.resample": 33,
+    "filter.smc.reseed": 34,
+    "filter.smc.roughen": 35,
 }
 
 
