@@ -29,7 +29,7 @@ from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs, advance
 from stbphd_cli.filters.compiled.lmb import lmb_advance
 from stbphd_cli.filters.gaussian import GaussianMixture
 from stbphd_cli.filters.lmb import LmbReference, LmbState, Track, gated_observations
-from stbphd_cli.trial import build_filter
+from stbphd_cli.pipeline import build_filter
 
 RTOL = 1e-10
 
@@ -326,8 +326,8 @@ def test_fewer_estimate_slots_rerun_the_trials_that_need_more(make_cfg):
     slots, and every estimate is there as with max_tracks slots from the start."""
     filt, P0 = make_filter(make_cfg, "sensor.clutter_rate=1", "filter.p_survival=0.9")
     inp, m0 = streams(filt, 8, 60, 5, p_d=0.7, clutter=4)
-    full = filt.run_chunk(inp, m0, P0, slots=filt.cap)
-    one = filt.run_chunk(inp, m0, P0, slots=1)
+    full, _ = filt.run_chunk(inp, m0, P0, slots=filt.cap)
+    one, _ = filt.run_chunk(inp, m0, P0, slots=1)
     assert full.n_est.max() >= 2
     for x, y in zip(full, one, strict=True):
         np.testing.assert_array_equal(x, y)

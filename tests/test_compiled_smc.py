@@ -40,10 +40,8 @@ from stbphd_cli.filters.compiled.smc import (
     split,
 )
 from stbphd_cli.plugins import load_plugins
-from stbphd_cli.sim.scenario import simulate, trial_rngs
-from stbphd_cli.sim.sensors import sense
+from stbphd_cli.pipeline.single import trial_inputs
 from stbphd_cli.streams import MeasurementBatch, control_input
-from stbphd_cli.trial import build_filter, prior
 
 load_plugins()
 
@@ -55,12 +53,8 @@ SMALL = ("filter.particles=300", "filter.birth_particles=50")
 def setup(make_cfg, *ov, trial=0):
     """A trial's stream and the filter; a later override of a key replaces an earlier one."""
     cfg = make_cfg("filter=smc_phd", *{o.split("=")[0]: o for o in ov}.values())
-    rngs = trial_rngs(0, trial)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
-    return truth, meas, filt, model, m0, P0
+    i = trial_inputs(cfg, trial)
+    return i.truth, i.meas, i.filt, i.model, i.m0, i.P0
 
 
 def assert_close(a, r):
@@ -177,8 +171,8 @@ def test_a_trial_alone_equals_the_trial_in_a_chunk_and_on_any_thread_split(make_
     """Trial 3 alone and inside a chunk of 8 (run_chunk on the job's threads); the chunk in
     one kernel call and split at b = 3: exactly the same numbers."""
     filt, inp, m0, P0 = chunk_inputs(make_cfg, 8, "loss=0.2", "sensor.clutter_rate=1.0")
-    whole = filt.run_chunk(inp, m0, P0)
-    alone = filt.run_chunk(inp.rows(np.array([3])), m0[3:4], P0)
+    whole, _ = filt.run_chunk(inp, m0, P0)
+    alone, _ = filt.run_chunk(inp.rows(np.array([3])), m0[3:4], P0)
     for x, y in zip(whole, alone, strict=True):
         np.testing.assert_array_equal(x[3], y[0])
     T = inp.avail.shape[1]

@@ -290,15 +290,13 @@ def test_online_with_a_prior_is_the_regularised_batch_solution():
 
 
 def simulated(make_cfg, *ov):
-    from stbphd_cli.sim.scenario import simulate, trial_rngs
-    from stbphd_cli.sim.sensors import sense
-    from stbphd_cli.trial import resolve
+    from stbphd_cli.pipeline import prepare, resolve
+    from stbphd_cli.pipeline.single import trial_inputs
 
-    spec = resolve(make_cfg(*ov))
+    job = prepare(resolve(make_cfg(*ov)))
     for t in range(30):
-        rngs = trial_rngs(0, t)
-        truth = simulate(spec, rngs)
-        yield spec, truth, sense(truth, spec.sensor, spec.dropout, rngs)
+        i = trial_inputs(job, t)
+        yield job.spec, i.truth, i.meas
 
 
 def test_mass_auto_interval_covers_the_simulated_mass(make_cfg):
@@ -319,12 +317,11 @@ def test_mass_auto_interval_covers_the_simulated_mass(make_cfg):
 def test_mass_auto_run_removes_the_unknown_bias(make_cfg):
     """With a biased sensor and no mass given, the run's filters track (the estimated
     bias leaves the control input); told the mass but not the bias, they drift away."""
-    from stbphd_cli import engine
-    from stbphd_cli.trial import resolve, run_trial
+    from stbphd_cli.pipeline import resolve
+    from stbphd_cli.pipeline.single import run_trial
 
     auto = resolve(make_cfg("mass=auto", "sensor.force_bias_std=2"))
     told = resolve(make_cfg("sensor.force_bias_std=2"))
-    assert "mass=auto" in engine.supports(auto)
     ospa = {
         k: [run_trial(s, t)[3]["ospa_pct"] for t in range(4)]
         for k, s in (("auto", auto), ("told", told))

@@ -66,11 +66,9 @@ BASE = {
     "stbphd_cli.draws",
 }
 TOP = {
-    "stbphd_cli.engine",
     "stbphd_cli.identify",
     "stbphd_cli.results",
     "stbphd_cli.config",
-    "stbphd_cli.trial",
     "stbphd_cli.run",
     "stbphd_cli.sweep",
     "stbphd_cli.cli",
@@ -95,7 +93,9 @@ def allowed(name: str) -> set[str] | None:
         }
     if name.startswith("stbphd_cli.filters"):
         return BASE - {"stbphd_cli.io", "stbphd_cli.cache"} | sub("stbphd_cli.filters")
-    if name.startswith(("stbphd_cli.sim", "stbphd_cli.dynamics")):
+    if name.startswith("stbphd_cli.sim"):  # the model's pieces: never the backends
+        return BASE | sub("stbphd_cli.sim")
+    if name.startswith("stbphd_cli.dynamics"):  # backends use sim.meat and sim.gripper
         return BASE | sub("stbphd_cli.sim") | sub("stbphd_cli.dynamics")
     for layer in ("scoring", "recordings"):
         if name.startswith(f"stbphd_cli.{layer}"):
@@ -104,6 +104,11 @@ def allowed(name: str) -> set[str] | None:
         return {"stbphd_cli.io", "stbphd_cli.units", "stbphd_cli"} | sub("stbphd_cli.report")
     if name.startswith("stbphd_cli.commands"):  # the CLI's commands sit on top
         return None
+    if name.startswith("stbphd_cli.pipeline"):  # the one driver: everything but the top
+        below = BASE | {"stbphd_cli.results", "stbphd_cli.config", "stbphd_cli.plugins"}
+        for layer in ("filters", "sim", "dynamics", "scoring", "recordings", "pipeline"):
+            below |= sub(f"stbphd_cli.{layer}")
+        return below
     assert name in TOP, f"{name}: a module outside the documented layers (add it to this test)"
     return None
 
@@ -150,6 +155,33 @@ def test_no_import_cycles():
         if v not in index:
             visit(v)
     assert cycles == []
+
+
+def package_of(name: str) -> str:
+    parts = name.split(".")
+    return ".".join(parts[:2]) if len(parts) > 1 else name
+
+
+def test_no_package_imports_a_package_that_imports_it():
+    """Between packages (stbphd_cli.sim, .dynamics, .pipeline, ...): no two import each
+    other, directly or around a cycle."""
+    pkgs: dict[str, set[str]] = {}
+    for n, deps in GRAPH.items():
+        a = package_of(n)
+        pkgs.setdefault(a, set()).update(package_of(d) for d in deps if package_of(d) != a)
+    for a, deps in pkgs.items():
+        seen, todo = set(), list(deps)
+        while todo:
+            b = todo.pop()
+            assert b != a, f"{a} imports a package that imports it back"
+            if b not in seen:
+                seen.add(b)
+                todo.extend(pkgs.get(b, ()))
+
+
+def test_modules_stay_under_600_lines():
+    big = {n: len(p.read_text().splitlines()) for n, p in MODULES.items()}
+    assert {n: c for n, c in big.items() if c > 600} == {}
 
 
 def test_every_package_ships_in_the_wheel():

@@ -14,6 +14,7 @@ from stonesoup.types.state import State  # noqa: E402
 
 from stbphd_cli.crosscheck import stonesoup_gm_phd  # noqa: E402
 from stbphd_cli.filters import run_filter  # noqa: E402
+from stbphd_cli.pipeline.single import trial_inputs  # noqa: E402
 from stbphd_cli.scoring.metrics import gospa  # noqa: E402
 
 
@@ -25,9 +26,8 @@ def test_gm_phd_matches_stone_soup(make_cfg, clutter, cap_weights, tol):
     (measured 2e-16 m without clutter, 6e-10 m with). Stone Soup's stock reducer caps a
     merged weight at 1, which shifts the next step's missed-detection weight from
     (1 - p_D) / p_D to (1 - p_D): within 1e-5 m (measured 2.5e-6 m)."""
-    cfg = make_cfg(
-        "filter=gm_phd", "loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}"
-    )
+    ov = ("loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}")
+    cfg = make_cfg("filter=gm_phd", "filter.extract=threshold", *ov)  # Vo & Ma's extraction
     i = trial_inputs(cfg, 0)
     truth, meas, filt, model, m0, P0 = i.truth, i.meas, i.filt, i.model, i.m0, i.P0
     ours = run_filter(filt, model, meas, m0, P0).est[:, 0]

@@ -9,11 +9,53 @@ code 2.
 from __future__ import annotations
 
 import os
+import re
 import sys
 
-from stbphd_cli.commands import config_dir, fail
-from stbphd_cli.commands import one_line as _one_line
+from stbphd_cli.commands import config_dir, fail, one_line
 from stbphd_cli.sweep import FAILED, TOTAL_ENV
+
+UNKNOWN = re.compile(r"Could not override '([^']+)'")
+
+
+def config_keys() -> list[str]:
+    """Every dotted key of the default config (and of each group's options' keys)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    if GlobalHydra.instance().is_initialized():
+        cfg = compose("config")
+    else:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            cfg = compose("config")
+    cfg = OmegaConf.to_container(cfg, resolve=False)
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            key = f"{prefix}{k}"
+            yield key
+            if isinstance(v, dict):
+                yield from walk(v, key + ".")
+
+    return sorted(set(walk(cfg, "")))
+
+
+def _one_line(e: BaseException) -> str:
+    """The exception as one line; an unknown key as what the user expects: the closest keys
+    (difflib), and how to list them all."""
+    m = UNKNOWN.search(str(e))
+    if not m:
+        return one_line(e)
+    import difflib
+
+    key = m.group(1)
+    try:
+        near = difflib.get_close_matches(key, config_keys(), n=3, cutoff=0.6)
+    except Exception:  # noqa: BLE001 -- the suggestion is a courtesy
+        near = []
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    return f"{key}: no such option{hint} (stbphd run --cfg job lists them)"
 
 
 def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:

@@ -13,7 +13,8 @@ Per step, particles x_i with weights w_i (sum = expected number of targets):
   resample  systematic, to rho * clip(round(mass), 1, max_targets) particles of weight
             mass / N, or Gaussian re-seeding when the effective sample size is below
             reseed_ess of them (SmcPhd.reference_resample: how an outage is recovered from)
-  estimate  the weighted mean and covariance, if the mass exceeds the extraction threshold
+  estimate  the weighted mean and covariance, whenever the cloud has mass (extract:
+            max_weight, one cut is held) or if its mass exceeds the extraction threshold
 
 Code: the compiled chunk kernel (compiled/smc.py: the capacity rules and the layout of the
 draws) is what `run`, `run_chunk` and `step` execute; `reference_init` / `reference_step`
@@ -128,6 +129,7 @@ class SmcPhd(ChunkFilter):
             int(p.max_targets),
             float(p.reseed_ess),
             float(p.extract_threshold),
+            p.extract == "max_weight",
         )
         return cls(model, float(p.missing_accel_std) ** 2, k)
 
@@ -265,7 +267,7 @@ class SmcPhd(ChunkFilter):
                 w = w * mass
         mass = w.sum()
         anchor = s.anchor
-        if mass > kc.extract:
+        if (kc.max_weight and mass > 0) or mass > kc.extract:
             wn = w / mass
             mean = wn @ X
             d = X - mean

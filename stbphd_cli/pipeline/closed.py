@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+import stbphd_cli.pipeline.filtering as filtering
+import stbphd_cli.pipeline.sensing as sensing
 from stbphd_cli.filters.compiled import ChunkOutputs, advance
-from stbphd_cli.pipeline import filtering, sensing
-from stbphd_cli.pipeline.chunk import assemble, given_mass, prior
+from stbphd_cli.pipeline.stages import assemble, given_mass, prior
 from stbphd_cli.pipeline.truth import bodies, read_out
 from stbphd_cli.results import TrialArrays
 from stbphd_cli.streams import MeasurementBatch

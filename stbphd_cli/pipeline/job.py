@@ -12,7 +12,7 @@ import numpy as np
 from stbphd_cli.filters import ChunkFilter
 from stbphd_cli.filters.common import prior_cov
 from stbphd_cli.filters.model import LinearModel, cog_model
-from stbphd_cli.pipeline.spec import TrialSpec, known_start, lift_speed, plan_accel_scale
+from stbphd_cli.pipeline.spec import TrialSpec, known_start, lift_speed, plan_accel_scale, resolve
 from stbphd_cli.plugins import load_plugins
 from stbphd_cli.registry import CONTROLLERS, DYNAMICS, FILTERS
 from stbphd_cli.sim import world as worlds
@@ -83,8 +83,10 @@ def filter_model(spec: TrialSpec, mass: float) -> LinearModel:
     )
 
 
-def build_filter(spec: TrialSpec, mass: float) -> tuple[ChunkFilter, LinearModel]:
-    """The registered filter named by spec.filter on the CoG model for `mass`."""
+def build_filter(spec, mass: float) -> tuple[ChunkFilter, LinearModel]:
+    """The registered filter named by spec.filter (a TrialSpec, or a composed config) on the
+    CoG model for `mass`."""
+    spec = resolve(spec)
     model = filter_model(spec, mass)
     return FILTERS.get(spec.filter.name).build(spec.filter, model), model
 

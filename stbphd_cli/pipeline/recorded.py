@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from stbphd_cli.pipeline import filtering
+import stbphd_cli.pipeline.filtering as filtering
+from stbphd_cli.pipeline.online_mass import online_mass
 from stbphd_cli.results import TrialArrays
 from stbphd_cli.streams import MeasurementBatch
 from stbphd_cli.units import GRAVITY
@@ -28,8 +29,6 @@ def run_recorded(job, trials: np.ndarray) -> TrialArrays:
     mass = np.full(B, job.mass)
     online = None
     if spec.online_mass:  # quasi-static: the apparent gravity is g
-        from stbphd_cli.pipeline.online_mass import online_mass
-
         online = online_mass(job, meas, None, np.broadcast_to(GRAVITY, meas.force.shape))
         mass = online[1]
     out, seconds = filtering.run_filter(job, meas, m0, mass, trials, online)

@@ -52,9 +52,10 @@ def _ft_steps(b0, b1, k0, k1, s, L, alpha, last, eps_mg, gain, F, a_p, y, hist, 
             for j in range(k * s, (k + 1) * s):
                 for i in range(3):
                     x = F[b, j, i] - eps_mg[b] * (a_p[j, i] - _G[i])
-                    if j == 0:
+                    if j == 0 or alpha == 1.0:  # no low-pass: the sample itself
                         y[b, i] = x
-                    y[b, i] = y[b, i] + alpha * (x - y[b, i])
+                    else:
+                        y[b, i] = y[b, i] + alpha * (x - y[b, i])
                     hist[b, j, i] = y[b, i] * (1.0 + gain[b, i])
             lo, hi = k * s - L, (k + 1) * s - L
             for i in range(3):

@@ -11,13 +11,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+import stbphd_cli.pipeline.filtering as filtering
+import stbphd_cli.pipeline.sensing as sensing
 from stbphd_cli import results
 from stbphd_cli.filters import Trace
 from stbphd_cli.filters.model import LinearModel
-from stbphd_cli.pipeline import filtering, sensing
-from stbphd_cli.pipeline.chunk import given_mass, prior, run_chunk
+from stbphd_cli.pipeline.chunk import run_chunk
 from stbphd_cli.pipeline.job import Job, build_filter, prepare
 from stbphd_cli.pipeline.spec import resolve
+from stbphd_cli.pipeline.stages import given_mass, prior
 from stbphd_cli.pipeline.truth import simulate
 from stbphd_cli.streams import Measurements, Truth
 
@@ -94,4 +96,6 @@ def trial_inputs(cfg, trial: int) -> TrialInputs:
         truth.grip_vel, float(truth.mass[0]), float(truth.volume[0]), truth.claws[0],
         truth.target[0, :: job.s], truth.fine.force[0], truth.acc[:-1], job.s,
     )  # fmt: skip
-    return TrialInputs(t, meas.trial(0), filt, model, m0[0], job.P0, inp.u[0], int(inp.seeds[0]), job)
+    return TrialInputs(
+        t, meas.trial(0), filt, model, m0[0], job.P0, inp.u[0], int(inp.seeds[0]), job
+    )

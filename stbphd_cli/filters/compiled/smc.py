@@ -66,6 +66,7 @@ class SmcConstants(NamedTuple):
     max_targets: int
     reseed_ess: float
     extract: float
+    max_weight: bool  # extraction: the cloud's mean whenever it has mass (one cut is held)
 
 
 class SmcState(NamedTuple):
@@ -528,7 +529,7 @@ def smc_advance(b0, b1, tau, st, inp, k, out):
                         for a in range(6):
                             X[i, a] = Y[i, a]
             mass = pairwise_sum(w, 0, n)
-            if mass > k.extract:
+            if (k.max_weight and mass > 0) or mass > k.extract:
                 moments(X, w, n, mass, mean, Cv, 3)
                 for a in range(6):
                     anchor[a] = mean[a]
