@@ -433,14 +433,17 @@ def trajectory_predict(
 
         m' = [m; F m_k + B u],   P' = [[P, P_{:,k} F^T], [F P_{k,:}, F P_kk F^T + Q]],
 
-    then marginalise the oldest state if the window would exceed `window` states."""
+    then marginalise the oldest state if the window would exceed `window` states. The new
+    state is kf_predict's and the new column mm_t's (the compiled loops, not BLAS, whose
+    rounding depends on the CPU), the lower block its mirror: P' is exactly symmetric."""
     n = F.shape[0]
-    col = P[:, -n:]
-    m_new = np.concatenate([m, F @ m[-n:] + Bu])
-    P_new = np.block([[P, col @ F.T], [F @ col.T, F @ P[-n:, -n:] @ F.T + Q]])
+    m_k, P_k = kf_predict(m[None, -n:].copy(), np.ascontiguousarray(P[None, -n:, -n:]), F, Q, Bu)
+    col = mm_t(np.ascontiguousarray(P[:, -n:]), F)
+    m_new = np.concatenate([m, m_k[0]])
+    P_new = np.block([[P, col], [col.T, P_k[0]]])
     if m_new.size > window * n:
         m_new, P_new = m_new[n:], P_new[n:, n:]
-    return m_new, 0.5 * (P_new + P_new.T)
+    return m_new, np.ascontiguousarray(P_new)
 
 
 def last_state_selector(H: np.ndarray, length: int) -> np.ndarray:
