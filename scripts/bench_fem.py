@@ -32,29 +32,25 @@ from hydra import compose, initialize_config_dir
 from threadpoolctl import threadpool_limits
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
-from stbphd_cli.sim.gripper import build_plan
-from stbphd_cli.sim.meat import build_meat
-from stbphd_cli.registry import DYNAMICS
-from stbphd_cli.sim.scenario import integrate, trial_rngs
+from stbphd_cli import pipeline
+from stbphd_cli.pipeline.truth import bodies, simulate
 
 backend, nodes, cache, mode = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 register_configs()
 with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
     cfg = compose("config", overrides=[f"dynamics={backend}", f"dynamics.nodes={nodes}",
                                        f"dynamics.cache_dir={cache}", f"dynamics.mode={mode}"])
-rngs = trial_rngs(0, 0)
-meat = build_meat(cfg.meat, rngs["meat"])
-plan = build_plan(cfg.gripper, meat.grip_centre0, 0.02, 5.0, 0.05)
-cls = DYNAMICS.get(backend)
+job = pipeline.prepare(pipeline.resolve(cfg))
+one = np.array([0])
 with threadpool_limits(int(sys.argv[5])):
     t0 = time.perf_counter()
-    b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"])
+    b = bodies(job, one)
     cold = time.perf_counter() - t0
     t0 = time.perf_counter()
-    b = cls.build(cfg.dynamics, meat, plan, 0.05, rngs["dynamics"])
+    b = bodies(job, one)
     warm = time.perf_counter() - t0
     t0 = time.perf_counter()
-    integrate(b, plan, meat)
+    b.body.integrate(job.spec.world.camera_sees)
     trial = time.perf_counter() - t0
 print(json.dumps({"nodes": nodes, "elements": (nodes - 1) ** 3, "dof": 3 * nodes**3,
                   "setup_s": cold, "cached_setup_s": warm, "trial_s": trial,

@@ -23,10 +23,7 @@ from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
 from stbphd_cli.filters import run_filter
 from stbphd_cli.registry import FILTERS
-from stbphd_cli.run import warm_up
-from stbphd_cli.sim.scenario import simulate, trial_rngs
-from stbphd_cli.sim.sensors import sense
-from stbphd_cli.trial import build_filter, prior
+from stbphd_cli.pipeline.single import trial_inputs
 
 
 def stream(clutter: float, name: str):
@@ -34,12 +31,8 @@ def stream(clutter: float, name: str):
         cfg = compose(
             "config", overrides=[f"filter={name}", f"sensor.clutter_rate={clutter}", "loss=0"]
         )
-    rngs = trial_rngs(0, 0)
-    truth = simulate(cfg, rngs)
-    meas = sense(truth, cfg.sensor, cfg.dropout, rngs)
-    filt, model = build_filter(cfg, truth.mass)
-    m0, P0 = prior(cfg, truth, rngs["filter"])
-    return cfg, filt, model, meas, m0, P0
+    i = trial_inputs(cfg, 0)
+    return cfg, i.filt, i.model, i.meas, i.m0, i.P0
 
 
 def main() -> None:
@@ -56,7 +49,6 @@ def main() -> None:
         runs = {}
         for name in FILTERS.names():
             cfg, filt, model, meas, m0, P0 = stream(clutter, name)
-            warm_up(cfg)
             runs[name] = (
                 lambda f=filt, mo=model, me=meas, a=m0, b=P0: run_filter(f, mo, me, a, b),
                 meas.available.size,

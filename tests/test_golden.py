@@ -94,11 +94,10 @@ def fem_condition(make_cfg) -> float:
     import scipy.sparse as sp
     from scipy.sparse.linalg import eigsh
 
-    from stbphd_cli.sim.scenario import setup, trial_rngs
-    from stbphd_cli.trial import resolve
+    from stbphd_cli.pipeline import prepare, resolve
+    from stbphd_cli.pipeline.truth import bodies
 
-    spec = resolve(make_cfg(*RUNS["fem"]))
-    _, _, fem = setup(spec, trial_rngs(0, 0))
+    fem = bodies(prepare(resolve(make_cfg(*RUNS["fem"]))), np.array([0])).body.bodies[0]
     b, tau = fem.body, fem.tau
     A = sp.diags(b.m_dof / tau) + b.C + tau * b.KKc
     top = float(eigsh(A, k=1, which="LA", return_eigenvectors=False)[0])

@@ -1,17 +1,16 @@
-"""Benchmark the batched engine (issue 16): end to end, the filter kernel alone, start-up
-and the first run's compilation. Prints Markdown tables (medians of --repeats runs).
+"""Benchmark the one pipeline (issue 24) end to end: the runs of its targets as fresh
+processes, start-up and the first run's compilation. Prints Markdown tables (medians of
+--repeats runs). The kernels alone: scripts/bench_kernels.py.
 
-    .venv/bin/python scripts/bench_engine.py [--repeats 3] [--trials 10000] [--cold]
+    .venv/bin/python scripts/bench_pipeline.py [--repeats 3] [--trials 10000] [--cold] [--quick]
 
 - end to end: `stbphd run trials=N progress=false` as a fresh process, wall time;
-- kernel: the filter stage alone (engine.filter_stage on threads) over a chunk of B real
-  measurement streams, trial-steps per second, without clutter and with 3 clutter points a
-  scan, for stb_phd, gm_phd and kf, side by side in one run;
+- the targets: 2,000 trials of each filter, Table 4 at 100 trials, the mismatch map at 30;
 - start-up: `import stbphd_cli.cli`; `stbphd run trials=1`; its parts in one process
-  (composition + validation, engine set-up, the warm-up trial);
+  (composition + validation, the job's set-up, the warm-up trial);
 - --cold: `stbphd run trials=1` with an empty numba cache minus the same run warm.
-Targets: 10,000 trials <= 10 s; kernel >= 1e6 trial-steps/s, 3 clutter points within 2x;
-import <= 0.3 s; fixed cost <= 1 s; first-run compilation <= 15 s.
+Targets: 10,000 trials <= 2.5 s; each filter x 2,000 <= 6 s (SMC-PHD <= 30 s); Table 4 x 100
+<= 60 s; mismatch x 30 <= 120 s; import <= 0.3 s; first-run compilation <= 15 s.
 """
 
 from __future__ import annotations
@@ -29,6 +28,13 @@ import time
 import numpy as np
 
 STBPHD = [sys.executable, "-m", "stbphd_cli"]
+# (command, target seconds) of issue 24, each timed as a fresh process after one warm run
+TARGETS = [
+    *((f"run filter={f} trials=2000", 6) for f in ("stb_phd", "lmb", "tpmbm", "phd_ha", "ukf")),
+    ("run filter=smc_phd trials=2000", 30),
+    ("run -m experiment=table4 trials=100", 60),
+    ("run -m experiment=mismatch trials=30", 120),
+]
 
 
 def wall(cmd: list[str], env: dict | None = None) -> float:
@@ -53,34 +59,9 @@ def compose(*overrides: str):
         return hydra_compose("config", overrides=list(overrides))
 
 
-def kernel_rate(name: str, clutter: float, B: int, repeats: int) -> tuple[float, float]:
-    """Median trial-steps/s of the filter stage over B streams, and observations a scan."""
-    from stbphd_cli import engine
-    from stbphd_cli.trial import resolve
-
-    spec = resolve(compose(f"filter={name}", f"sensor.clutter_rate={clutter}"))
-    job = engine.prepare(spec)
-    got = []
-
-    def capture(job, meas, m0, fmass):
-        got.append((meas, m0, fmass))
-        return engine.no_filter(job, meas, m0, fmass)
-
-    engine.run_chunk(job, np.arange(B), capture)
-    meas, m0, fmass = got[0]
-    engine.filter_stage(job, meas, m0, fmass)  # warm
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        engine.filter_stage(job, meas, m0, fmass)
-        times.append(time.perf_counter() - t)
-    n = meas.available.size
-    return n / statistics.median(times), meas.obs.shape[0] / n
-
-
 def startup_parts() -> None:
     """Seconds of a run's start-up parts in this fresh process, as JSON on stdout: the
-    imports, the composition and validation, the engine's set-up, the warm-up (loading
+    imports, the composition and validation, the job's set-up, the warm-up (loading
     the cached kernels)."""
     import json
 
@@ -88,10 +69,9 @@ def startup_parts() -> None:
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
-    from stbphd_cli import engine, results
+    from stbphd_cli import pipeline, results
     from stbphd_cli.cli import config_dir
     from stbphd_cli.config import register_configs, validate
-    from stbphd_cli.trial import resolve
 
     register_configs()
     t1 = time.perf_counter()
@@ -99,12 +79,12 @@ def startup_parts() -> None:
         cfg = hydra_compose("config", overrides=["trials=1"], return_hydra_config=True)
     validate(cfg)
     t2 = time.perf_counter()
-    spec = resolve(cfg)
-    job = engine.prepare(spec)
+    spec = pipeline.resolve(cfg)
+    job = pipeline.prepare(spec)
     t3 = time.perf_counter()
-    results.score(engine.run_chunk(job, np.array([0])), spec.tau, spec.metrics, spec.grasp)
+    results.score(pipeline.run_chunk(job, np.array([0])), spec.tau, spec.metrics, spec.grasp)
     t4 = time.perf_counter()
-    names = ("imports", "compose + validate", "engine set-up", "warm-up (kernels load)")
+    names = ("imports", "compose + validate", "job set-up", "warm-up (kernels load)")
     print(json.dumps(dict(zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True))))
 
 
@@ -112,13 +92,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--trials", type=int, default=10000)
-    ap.add_argument("--batch", type=int, default=2048, help="streams in the kernel benchmark")
     ap.add_argument("--cold", action="store_true", help="also time a first run (~30 s)")
     ap.add_argument("--parts", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="skip the sweeps and the filters")
     args = ap.parse_args()
     if args.parts:
         return startup_parts()
-    out = tempfile.mkdtemp(prefix="bench_engine_")
+    out = tempfile.mkdtemp(prefix="bench_pipeline_")
 
     wall(run_cmd(1, out))  # a warm cache for what follows
     e2e = [wall(run_cmd(args.trials, out)) for _ in range(args.repeats)]
@@ -131,7 +111,7 @@ def main() -> None:
     rate = args.trials * 100 / med(e2e)
     print(
         f"| `stbphd run trials={args.trials} progress=false` | {med(e2e):.2f} "
-        f"(range {min(e2e):.2f}-{max(e2e):.2f}; {rate / 1e3:.0f} k trial-steps/s) | <= 10 |"
+        f"(range {min(e2e):.2f}-{max(e2e):.2f}; {rate / 1e3:.0f} k trial-steps/s) | <= 2.5 |"
     )
     print(f"| `stbphd run trials=1` | {med(one):.2f} | |")
     print(f"| `import stbphd_cli.cli` | {med(imp) - med(py):.3f} (interpreter excluded) | <= 0.3 |")
@@ -147,16 +127,16 @@ def main() -> None:
         v = med(p[k] for p in parts)
         print(f"| `stbphd run` start-up: {k} | {v:.3f} | {'' if k == 'imports' else 'sum <= 1'} |")
 
-    print(f"\n## Filter kernel alone (B = {args.batch} streams of 100 steps, 2 threads)\n")
-    print("| filter | no clutter, M trial-steps/s | 3 clutter, M trial-steps/s | ratio |")
-    print("|---|---|---|---|")
-    for name in ("stb_phd", "gm_phd", "kf"):
-        clean, _ = kernel_rate(name, 0.0, args.batch, args.repeats)
-        busy, obs = kernel_rate(name, 3.0, args.batch, args.repeats)
-        print(
-            f"| {name} | {clean / 1e6:.2f} | {busy / 1e6:.2f} ({obs:.1f} obs/scan) | "
-            f"{clean / busy:.2f}x |"
-        )
+    print(f"\n## Issue 24's end-to-end targets (median of {args.repeats})\n")
+    print("| run | seconds | target |\n|---|---|---|")
+    for cmd, target in [] if args.quick else TARGETS:
+        full = [*STBPHD, *cmd.split(), "progress=false", f"hydra.run.dir={out}/r",
+                f"hydra.sweep.dir={out}/s"]  # fmt: skip
+        wall(full)  # warm: compiled kernels, caches
+        times = [wall(full) for _ in range(args.repeats)]
+        print(f"| `stbphd {cmd}` | {med(times):.2f} (range {min(times):.2f}-{max(times):.2f}) "
+              f"| <= {target} |")  # fmt: skip
+        shutil.rmtree(f"{out}/s", ignore_errors=True)
 
     if args.cold:
         cold, warm = [], []
