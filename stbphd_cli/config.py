@@ -101,6 +101,7 @@ class RunSchema:
     chunk: int = param(1024, ge=1, doc="trials per batch of the engine (memory ~ 60 kB a trial)")
     force: bool = False  # re-run sweep jobs that are already complete
     fail_fast: bool = False  # stop a sweep at its first failed job
+    repeat: int = param(0, ge=0, doc="an independent re-run of the same job (timing experiments)")
 
 
 # Sections whose schema is a plugin's Params (looked up by the section's `name`).

@@ -1,17 +1,21 @@
-"""`stbphd reproduce`: the experiments of Tables 3-7, with trial counts that decide the
-main claims, then the report.
+"""`stbphd reproduce`: run the pre-registered design of conf/claims.yaml, then the report.
 
-1. A pilot: every experiment at its own trial count (conf/experiment/*.yaml; `--quick`
-   stops here, the few-minute run).
-2. The claims of the pilot (report/claims.py). For each experiment with a main claim that
-   is still undecided -- Table 4's OSPA comparisons of STB-PHD with the paper's baselines,
-   Table 5's interior optimum, Table 7's loss-versus-mass model -- the trial count its
-   power calculation asks for (n_to_decide), at most --max-trials, within what is left of
-   the --budget-min time budget (extrapolated from the pilot's own seconds per trial).
-3. The extension runs (open loop: the claims are decided on tracking, the closed-loop
-   TC-Time columns keep the pilot's count) into <experiment>_n<N>/; the report keeps, of
-   runs that differ only in their trial count, the one with most trials.
-Re-running resumes: finished jobs are kept.
+Modes (report/design.py; docs/metrics.md, "Deciding a claim"):
+
+- `design` (the default): every experiment at its `design` trial count on the design's seed,
+  the timing experiments with their `repeats` (outputs/reproduce/). Nothing looks at a claim
+  before the last trial has run: no extension, no stopping, so the verdicts and numbers are
+  the same on any machine for the same seed (run times aside: wall clocks); a slow machine
+  only takes longer, and says its ETA.
+- `quick`: the labelled smoke design, `quick` trials and repeats on the same seed
+  (outputs/quick/): every claim in both worlds, few trials, mostly undecided.
+- `pilot` (`--plan`): the pilot design on `pilot_seed` (outputs/pilot/), then the a priori
+  power analysis: the N each claim needs (stats.planned_n), written to outputs/pilot/plan.yaml
+  for the design file; the confirmatory run never reuses these seeds.
+- `smoke` (`--trials N`): every experiment at N trials (outputs/smoke/), outside the design.
+
+The timing experiments always run one job at a time (a parallel job would share the cores
+being timed). Re-running resumes: finished jobs are kept.
 """
 
 from __future__ import annotations
@@ -22,52 +26,87 @@ import sys
 import time
 from pathlib import Path
 
-EXPERIMENTS = ("table3", "table4", "table5", "table7")
-ROOT = Path("outputs/reproduce")
-# Per experiment: which claim families are its main claims, and what the extension runs.
-MAIN = {
-    "table4": (
-        lambda f: f.startswith("table4/") and f.endswith("/ospa_pct"),
-        ["controller=none"],
-        0.5,
-    ),
-    "table5": (
-        lambda f: f.startswith("table5/") and ("/ours" in f or "/the paper's" in f),
-        [],
-        1.0,
-    ),
-    "table7": (
-        lambda f: f.startswith("table7/") and not f.endswith("/time"),
-        ["controller=none"],
-        0.5,
-    ),
+EXPERIMENTS = (
+    "table3",
+    "table4",
+    "table5",
+    "table7",
+    "mismatch",
+    "timing_table4",
+    "timing_table5",
+    "timing_table7",
+)
+ROOTS = {
+    "design": "outputs/reproduce",
+    "quick": "outputs/quick",
+    "pilot": "outputs/pilot",
+    "smoke": "outputs/smoke",
+}
+# Seconds per job and per trial of a job, measured on the 2-core development machine with
+# today's pipeline (`stbphd reproduce --plan`, the pilot): the ETA's model, corrected as the
+# run goes by the ratio of measured to predicted time.
+COST = {
+    "table3": (0.8, 0.03),
+    "table4": (0.8, 0.09),
+    "table5": (0.6, 0.01),
+    "table7": (0.8, 0.04),
+    "mismatch": (0.6, 0.01),
+    "timing_table4": (0.9, 0.06),
+    "timing_table5": (0.5, 0.01),
+    "timing_table7": (0.5, 0.01),
 }
 
 
-def pilot_trials(name: str) -> int:
-    """The experiment's own trial count (its YAML)."""
+def sweep_params(name: str) -> dict[str, list[str]]:
+    """The experiment's sweeper params (conf/experiment/NAME.yaml): key -> values."""
     from importlib.resources import files
 
     import yaml
 
     text = files("stbphd_cli.conf").joinpath("experiment", f"{name}.yaml").read_text()
-    return int(yaml.safe_load(text)["trials"])
+    params = yaml.safe_load(text)["hydra"]["sweeper"]["params"]
+    return {k: str(v).split(",") for k, v in params.items()}
 
 
-def run_experiment(name: str, args: list[str], launcher: list[str]) -> float:
-    """Run one experiment sweep in a subprocess; its wall time in seconds."""
-    cmd = [
-        sys.executable,
-        "-m",
-        "stbphd_cli",
-        "run",
-        "-m",
-        f"experiment={name}",
-        "progress=false",
-        *launcher,
-        *args,
-    ]
-    print(f"stbphd reproduce: {name} {' '.join(args)}", file=sys.stderr, flush=True)
+def plan_runs(design, mode: str, trials: int | None = None) -> list[tuple[str, int, int]]:
+    """(experiment, trials, repeats) of each experiment in the mode (repeats 0: not timed)."""
+    out = []
+    for name in EXPERIMENTS:
+        exp = design.experiments[name]
+        n = trials if mode == "smoke" else exp.trials(mode)
+        reps = (2 if mode == "smoke" else exp.repeats[mode]) if exp.repeats else 0
+        out.append((name, int(n), reps))
+    return out
+
+
+def jobs_of(name: str, repeats: int) -> int:
+    params = sweep_params(name)
+    if repeats:
+        params["repeat"] = [str(r) for r in range(repeats)]
+    return math.prod(len(v) for v in params.values())
+
+
+def predicted(name: str, trials: int, repeats: int) -> float:
+    per_job, per_trial = COST[name]
+    return jobs_of(name, repeats) * (per_job + per_trial * trials)
+
+
+def run_experiment(
+    name: str,
+    trials: int,
+    repeats: int,
+    seed: int,
+    root: Path,
+    launcher: list[str],
+    extra: list[str],
+) -> float:
+    """One experiment sweep in a subprocess; its wall time in seconds."""
+    args = [f"trials={trials}", f"seed={seed}", f"hydra.sweep.dir={root / name}"]
+    if repeats:  # timed: one job at a time, the repeats outermost (the experiment's order)
+        args.append("repeat=" + ",".join(str(r) for r in range(repeats)))
+        launcher = []
+    cmd = [sys.executable, "-m", "stbphd_cli", "run", "-m", f"experiment={name}"]
+    cmd += ["progress=false", *launcher, *args, *extra]
     t0 = time.perf_counter()
     rc = subprocess.call(cmd)
     if rc:
@@ -77,73 +116,66 @@ def run_experiment(name: str, args: list[str], launcher: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def plan_extensions(
-    claims, seconds: dict[str, float], budget_s: float, max_trials: int
-) -> dict[str, int]:
-    """Trial counts for the experiments whose main claims the pilot left undecided, the
-    cheapest first, each scaled down to what the remaining budget affords."""
-    want = {}
-    for name, (is_main, _, share) in MAIN.items():
-        need = [
-            c.n_to_decide
-            for c in claims
-            if is_main(c.family) and c.verdict == "undecided" and math.isfinite(c.n_to_decide)
-        ]
-        n0 = pilot_trials(name)
-        if need and max(need) > n0:
-            want[name] = (min(max_trials, int(max(need))), seconds[name] / n0 * share)
-    plan, left = {}, budget_s
-    for name, (n, per_trial) in sorted(want.items(), key=lambda kv: kv[1][0] * kv[1][1]):
-        n = min(n, int(left / per_trial)) if per_trial > 0 else n
-        if n > pilot_trials(name):
-            plan[name] = n
-            left -= n * per_trial
-    return plan
+def say(line: str) -> None:
+    print(f"stbphd reproduce: {line}", file=sys.stderr, flush=True)
 
 
-def reproduce(
-    quick: bool,
-    budget_min: float,
-    max_trials: int,
-    launcher: list[str],
-    extra: list[str],
-    trials: int | None,
-) -> list[str]:
-    """Run everything; returns the lines to print about the main claims."""
+def run_design(mode: str, launcher: list[str], extra: list[str], trials: int | None = None):
+    """Run every experiment of the mode, printing the ETA as it goes; returns the design and
+    the root of the runs."""
+    from stbphd_cli.report.design import load_design
+
+    design = load_design()
+    seed = design.pilot_seed if mode == "pilot" else design.seed
+    root = Path(ROOTS[mode])
+    runs = plan_runs(design, mode, trials)
+    left = {name: predicted(name, n, r) for name, n, r in runs}
+    label = {"design": "the pre-registered design", "quick": "the quick smoke design"}
+    label |= {"pilot": "the pilot design", "smoke": f"a smoke run at {trials} trials"}
+    say(
+        f"{label[mode]} (conf/claims.yaml, seed {seed}) into {root}/: "
+        + ", ".join(f"{n} {t} trials" + (f" x {r} runs" if r else "") for n, t, r in runs)
+        + f"; ETA {sum(left.values()) / 60:.1f} min (a 2-core machine today)"
+    )
+    ratio, done_pred, done_real = 1.0, 0.0, 0.0
+    for name, n, reps in runs:
+        real = run_experiment(name, n, reps, seed, root, launcher, extra)
+        done_pred += left.pop(name)
+        done_real += real
+        ratio = done_real / max(done_pred, 1e-9)
+        say(f"{name}: {real:.0f} s; ETA {ratio * sum(left.values()) / 60:.1f} min for the rest")
+    return design, root
+
+
+def plan(design, root: Path) -> list[str]:
+    """The a priori power analysis on the pilot's runs: each claim's N (stats.planned_n,
+    the largest over its rows), and each experiment's design trial count (the largest N of
+    its claims); written to root/plan.yaml and returned as lines."""
+    import numpy as np
+    import yaml
+
+    from stbphd_cli.io import atomic_write_text
+    from stbphd_cli.report import stats
     from stbphd_cli.report.claims import all_claims, with_settings
     from stbphd_cli.report.tables import discover, load_summaries
 
-    t0 = time.perf_counter()
-    counts = [f"trials={trials}"] if trials else []
-    seconds = {name: run_experiment(name, [*counts, *extra], launcher) for name in EXPERIMENTS}
-    lines = [f"pilot: {', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}"]
-    if quick or trials:
-        return lines
-    claims = all_claims(with_settings(load_summaries(discover([ROOT]))))
-    budget = budget_min * 60 - (time.perf_counter() - t0)
-    plan = plan_extensions(claims, seconds, budget, max_trials)
-    for name, n in plan.items():
-        _, args, _ = MAIN[name]
-        run_experiment(
-            name,
-            [f"trials={n}", *args, f"hydra.sweep.dir={ROOT / f'{name}_n{n}'}", *extra],
-            launcher,
-        )
-    lines.append(
-        "extended: "
-        + (
-            ", ".join(f"{k} to {v} trials" for k, v in plan.items())
-            or "nothing (the pilot decided the main claims, or none could be decided in the budget)"
-        )
+    rows, _ = all_claims(with_settings(load_summaries(discover([root]))), design)
+    need: dict[str, int] = {}
+    for spec in design.claims:
+        cap = design.experiments[spec.experiment].cap
+        ns = [
+            stats.planned_n(np.asarray(r.units), spec.sesoi, r.m, spec.estimand, n_max=cap)
+            for r in rows
+            if r.id == spec.id
+        ]
+        need[spec.id] = max(ns) if ns else cap
+    trials = {}
+    for spec in design.claims:
+        trials[spec.experiment] = max(trials.get(spec.experiment, 0), need[spec.id])
+    atomic_write_text(
+        root / "plan.yaml",
+        yaml.safe_dump({"claims": need, "experiments": trials}, sort_keys=False),
     )
-    claims = all_claims(with_settings(load_summaries(discover([ROOT]))))
-    main = [c for c in claims if any(m[0](c.family) for m in MAIN.values())]
-    verdicts = {
-        v: sum(c.verdict == v for c in main) for v in ("supported", "contradicted", "undecided")
-    }
-    lines.append(
-        f"main claims: {len(main)} rows: "
-        + ", ".join(f"{k} {v}" for k, v in verdicts.items())
-        + f"; {time.perf_counter() - t0:.0f} s in all"
-    )
+    lines = [f"planned N ({root / 'plan.yaml'}): " + ", ".join(f"{k} {v}" for k, v in need.items())]
+    lines.append("design trials: " + ", ".join(f"{k} {v}" for k, v in trials.items()))
     return lines

@@ -107,13 +107,12 @@ def test_report_tables_from_synthetic_runs(tmp_path, caplog):
     assert "n/a: no runs for this row" in md
     assert "percent of the OSPA cut-off" in md  # the footnote on our normalisation
     claims = pd.read_csv(tmp_path / "report" / "claims.csv")
-    opt = claims[claims["claim"].str.contains("γ = 0.7")]
-    # Paired over the trials both have (2 against the re-run of gamma = 0, 3 against
-    # gamma = 1): undecided, with the N that would decide.
-    assert set(opt["verdict"]) == {"undecided"} and sorted(set(opt["n"])) == [2, 3]
-    assert (opt["n_to_decide"] > opt["n"]).all()
+    opt = claims[claims["claim"].str.contains("interior optimum")]
+    # One intersection-union claim, on the trials all three gammas have (2: the re-run of
+    # gamma = 0 has two): undecided at that N.
+    assert opt["verdict"].tolist() == ["undecided"] and opt["n"].tolist() == [2]
     report = (tmp_path / "report" / "report.md").read_text()
-    assert "undecided at N = 2" in report
+    assert "**undecided**" in report and "N = 2" in report
     assert all(p.exists() for p in written)
 
 
@@ -152,7 +151,7 @@ def test_reproduce_end_to_end(tmp_path):
     }
     t4 = t4[t4["setting"] == "world=paper, paper setting"].set_index("row")
     assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct_mean"])
-    assert len(list(out.glob("*.png"))) == 5
+    assert len(list(out.glob("*.png"))) >= 5
     # TC Time and success come from the posture-corrected runs.
     assert t4.loc["STB-PHD", "success_n"] == 2
     claims = pd.read_csv(out / "claims.csv")

@@ -1,6 +1,7 @@
 # @package _global_
 # Table 3, the dynamics stability study (Section 4.3.1): the six volumes 0.02-0.045 m^3 with
-# their initial CoG points; 6 x 8 = 48 runs (the paper: 50). Full count: trials=9 (54).
+# their initial CoG points, in both worlds (the paper: 50 runs). `stbphd reproduce` sets the
+# trial count of its design (conf/claims.yaml).
 #   stbphd run -m experiment=table3
 tag: table3
 trials: 8
@@ -10,3 +11,4 @@ hydra:
   sweeper:
     params:
       meat: sim_v020,sim_v025,sim_v030,sim_v035,sim_v040,sim_v045
+      world: ideal,paper

@@ -4,7 +4,7 @@
 # metrics) and with posture correction (TC Time, success); in the ideal and the paper
 # world; each filter force-driven and kinematic, so the report has both the paper's setting
 # (baselines kinematic, STB-PHD with its physics) and the fair one (everyone given the
-# force). Full count: trials=100.
+# force). `stbphd reproduce` sets the trial count of its design (conf/claims.yaml).
 #   stbphd run -m experiment=table4
 tag: table4
 trials: 20

@@ -1,357 +1,538 @@
-"""Every claim of the paper, per setting, decided by paired statistics (stats.py).
+"""Every pre-registered claim (conf/claims.yaml, design.py) decided on the runs (stats.py).
 
-A claim row: claim, setting, verdict (supported / contradicted / undecided), effect with its
-95 % interval, Holm-corrected p, N (paired trials) and n_to_decide. Settings split the runs
-by world (ideal, paper), by the prediction of the compared filters (the paper's setting:
-baselines kinematic, STB-PHD force-driven; the fair setting: everyone given the force) and
-by STB-PHD's reading of Algorithm 1. The paper's targets (its gamma*, the sign of its
-trends) are read from data/paper_tables.csv, never typed here.
+Data flow: summaries -> per claim group and setting, the units (one value per trial: a paired
+difference, a within-trial fit, a log ratio of run times) -> coincident methods merged
+(`stats.coincide`: they are one method here, said in a note) -> families (claims sharing a
+family name and a setting) -> Bonferroni within each family -> one row per claim. The
+paper's targets (its gamma*, the sign of its differences and trends) are read from
+data/paper_tables.csv, never typed here.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from stbphd_cli.report import stats
-from stbphd_cli.report.tables import STB_DEFAULTS, TABLE4_ROWS, paper_table, reading_of, select
+from stbphd_cli.report.design import ClaimSpec, Design
+from stbphd_cli.report.tables import STB_DEFAULTS, TABLE4_ROWS, paper_table, reading_of
 
-CSV_COLUMNS = [
-    "claim",
-    "setting",
-    "verdict",
-    "effect",
-    "ci_low",
-    "ci_high",
-    "p",
-    "n",
-    "n_to_decide",
-]
-METRIC_WORDS = {"ospa_pct": "OSPA", "atcd_pct": "ATCD", "mean_error_cm": "d̄", "comp_time_s": "time"}
-UNITS = {"ospa_pct": "points", "atcd_pct": "points", "mean_error_cm": "cm"}
-PAPER_BASELINES = [(lb, n) for lb, n in TABLE4_ROWS if n in ("lmb", "tpmbm", "phd_ha", "smc_phd")]
-SANITY = [(lb, n) for lb, n in TABLE4_ROWS if n in ("gm_phd", "kf", "ukf", "starting_point")]
+CSV_COLUMNS = ["claim", "setting", "verdict", "estimand", "effect", "ci_low", "ci_high", "p", "n"]
+CSV_COLUMNS += ["sesoi", "level", "m", "family", "direction", "paper", "track_loss_effect"]
+CSV_COLUMNS += ["dbar_effect", "unit", "note"]
+WORDS = {
+    "ospa_pct": "OSPA",
+    "gospa_cm": "GOSPA",
+    "atcd_pct": "ATCD",
+    "mean_error_cm": "d̄",
+    "track_loss": "track loss",
+    "comp_time_s": "computation time",
+    "tc_time_s": "TC Time",
+}
+UNITS = {
+    "ospa_pct": "points",
+    "gospa_cm": "cm",
+    "atcd_pct": "points",
+    "track_loss": "fraction of steps",
+    "comp_time_s": "log ratio",
+    "tc_time_s": "sign share",
+}
+LABELS = dict((n, lb) for lb, n in TABLE4_ROWS)
+PAPER_KINEMATIC = ("lmb", "tpmbm", "phd_ha", "smc_phd")  # the paper's generic trackers
+SETTINGS = {
+    "paper": "paper setting: baselines kinematic, STB-PHD given the force",
+    "fair": "fair setting: every filter given the force",
+}
+READINGS = {"default": "default", "reference_init=known+compensation=both+reweight=True": "paper"}
 KEYS = ["seed", "trial"]
 
 
 @dataclass(frozen=True)
-class Claim:
+class Row:
+    """One line of claims.csv (CSV_COLUMNS), with the units it was decided on (not written)."""
+
     claim: str
     setting: str
     verdict: str
+    estimand: str
     effect: float
     ci_low: float
     ci_high: float
     p: float
     n: int
-    n_to_decide: float
-    unit: str = ""
-    family: str = ""
+    sesoi: float
+    level: float
+    m: int
+    family: str
+    direction: str
+    paper: str
+    track_loss_effect: float
+    dbar_effect: float
+    unit: str
+    note: str
+    id: str = ""
+    units: tuple = field(default=(), repr=False)
 
     def sentence(self) -> str:
         """One line of the report, every number from this row."""
         unit = f" {self.unit}" if self.unit else ""
-        if not np.isfinite(self.effect):
-            return f"**{self.claim}** ({self.setting}): no paired data."
         text = (
-            f"**{self.claim}** ({self.setting}): **{self.verdict}** — effect "
-            f"{self.effect:+.3g}{unit} "
-            f"[{self.ci_low:+.3g}, {self.ci_high:+.3g}], p = {self.p:.2g}, N = {self.n}"
+            f"**{self.claim}** ({self.setting}): **{self.verdict}** — {self.estimand} "
+            f"{self.effect:+.3g}{unit}, {100 * self.level:.4g} % interval "
+            f"[{self.ci_low:+.3g}, {self.ci_high:+.3g}] against ±{self.sesoi:g}, "
+            f"p = {self.p:.2g} (m = {self.m}), N = {self.n}"
         )
-        if self.verdict == "undecided":
-            if np.isfinite(self.n_to_decide):
-                text += f"; undecided at N = {self.n}, N ≈ {int(self.n_to_decide)} would decide it"
-            else:
-                text += "; no difference at all between the two (identical outputs)"
-        return text + "."
+        if np.isfinite(self.track_loss_effect):
+            text += f"; track loss {self.track_loss_effect:+.3g}, d̄ {self.dbar_effect:+.3g} cm"
+        return text + (f"; {self.note}" if self.note else "") + "."
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A claim before its family is known: the estimate and what the row says beside it."""
+
+    spec: ClaimSpec
+    claim: str
+    setting: str
+    est: object
+    sign: int
+    units: np.ndarray
+    track_loss: float = float("nan")
+    dbar: float = float("nan")
+    note: str = ""
+    scope: str = ""  # the family's setting, when the printed one names the pair compared
+
+    @property
+    def family_key(self) -> tuple[str, str]:
+        return self.spec.family, self.scope or self.setting
 
 
 def with_settings(df: pd.DataFrame) -> pd.DataFrame:
     """The summary with the columns the settings split on (older runs: ideal, force)."""
     df = df.copy()
-    for col, default in (("world", "ideal"), ("prediction", "force"), ("knob", "")):
+    defaults = (("world", "ideal"), ("prediction", "force"), ("knob", ""), ("controller", "none"))
+    for col, default in defaults + (("tag", ""),):
         df[col] = df[col].fillna(default) if col in df else default
     for col in STB_DEFAULTS:
         if col not in df:
             df[col] = ""
     df["reading"] = [reading_of(r) for r in df.itertuples(index=False)]
+    if "run_dir" not in df:
+        df["run_dir"] = ""
     return df
 
 
-def paired(a: pd.DataFrame, b: pd.DataFrame, metric: str, keys=KEYS) -> np.ndarray:
-    """Per-trial differences a - b of `metric` over the trials both have (same seed, trial:
-    the same true trajectory)."""
-    m = a[keys + [metric]].merge(b[keys + [metric]], on=keys, suffixes=("_a", "_b"))
-    return (m[f"{metric}_a"] - m[f"{metric}_b"]).to_numpy(dtype=float)
-
-
-def decide(family: list[tuple[str, str, stats.Test, int, str]], name: str) -> list[Claim]:
-    """Holm across the comparisons of one claim family: (claim, setting, test, sign, unit)."""
-    p_adj = stats.holm([t.p for _, _, t, _, _ in family])
-    m = sum(np.isfinite(t.p) for _, _, t, _, _ in family) or 1
-    out = []
-    for (claim, setting, t, sign, unit), p in zip(family, p_adj, strict=True):
-        v = stats.verdict(t.effect, p, sign)
-        need = float(t.n) if v != "undecided" else stats.n_to_decide(t.effect, t.sd, m)
-        out.append(
-            Claim(claim, setting, v, t.effect, t.ci_low, t.ci_high, p, t.n, need, unit, name)
-        )
-    return out
-
-
-def open_loop(df: pd.DataFrame) -> pd.DataFrame:
-    return df[df["controller"] == "none"] if "controller" in df else df
-
-
-def table4_claims(df: pd.DataFrame) -> list[Claim]:
-    """STB-PHD (force-driven, its default reading) against each of the paper's baselines,
-    per world, metric and setting; our sanity filters as their own, labelled family."""
-    t4 = open_loop(select(df, "table4"))
-    out: list[Claim] = []
-    if t4.empty:
-        return out
-    for world in sorted(t4["world"].unique()):
-        w = t4[t4["world"] == world]
-        stb = w[(w["filter"] == "stb_phd") & (w["prediction"] == "force")]
-        if stb.empty:
-            continue
-        for setting, base_pred, rows, what in (
-            ("paper setting: baselines kinematic", "kinematic", PAPER_BASELINES, "table4"),
-            ("fair setting: every filter given the force", "force", PAPER_BASELINES, "table4"),
-            ("fair setting: our sanity filters", "force", SANITY, "sanity"),
-        ):
-            for metric in ("ospa_pct", "atcd_pct", "mean_error_cm"):
-                family = []
-                for label, name in rows:
-                    base = w[(w["filter"] == name) & (w["prediction"] == base_pred)]
-                    if base.empty:
-                        continue
-                    t = stats.paired_test(paired(stb, base, metric))
-                    claim = f"{what} {METRIC_WORDS[metric]}: STB-PHD lower than {label}"
-                    family.append((claim, f"world={world}, {setting}", t, -1, UNITS[metric]))
-                out += decide(family, f"{what}/{world}/{setting}/{metric}")
-    return out
-
-
-def slope(x: np.ndarray, y: np.ndarray) -> float:
-    """The least-squares slope sum (x - mean x)(y - mean y) / sum (x - mean x)^2 (exactly 0
-    for a constant y)."""
-    dx = x - x.mean()
-    return float(dx @ (y - y.mean()) / (dx @ dx))
-
-
-def per_trial_slope(df: pd.DataFrame, x: str, metric: str) -> np.ndarray:
-    """The least-squares slope of metric on x within each trial (the trials' own trend)."""
-    out = []
-    for _, g in df.groupby(KEYS):
-        g = g[np.isfinite(g[metric].to_numpy(dtype=float))]
-        if g[x].nunique() >= 2:
-            out.append(slope(g[x].to_numpy(dtype=float), g[metric].to_numpy(dtype=float)))
-    return np.asarray(out)
+def paper_sign(table: str, subject: str, other: str, metric: str) -> int | None:
+    """The sign of the paper's subject - other on metric (None if the paper lacks either)."""
+    p = paper_table()
+    p = p[(p["table"] == table) & (p["metric"] == metric)].set_index("row")["value"]
+    if subject not in p or other not in p:
+        return None
+    return int(np.sign(p[subject] - p[other]))
 
 
 def paper_gamma_star() -> float:
     p = paper_table()
     p = p[(p["table"] == "table5") & (p["metric"] == "ospa_pct")]
-    best = p.loc[p["value"].idxmin(), "row"]
-    return float(best.split("=")[1])
+    return float(p.loc[p["value"].idxmin(), "row"].split("=")[1])
 
 
 def paper_trend(metric: str) -> int:
-    """The sign of the paper's Table 5 trend of `metric` against gamma (least squares)."""
+    """The sign of the least-squares slope of the paper's Table 5 metric against gamma."""
     p = paper_table()
     p = p[(p["table"] == "table5") & (p["metric"] == metric)]
     g = p["row"].str.split("=").str[1].astype(float).to_numpy()
     return int(np.sign(np.polyfit(g, p["value"].to_numpy(dtype=float), 1)[0]))
 
 
-def table5_claims(df: pd.DataFrame) -> list[Claim]:
-    """The interior optimum (the best interior gamma, ours and the paper's gamma*, better
-    than both gamma = 0 and gamma = 1 on OSPA) and the paper's d-bar and ATCD trends, per
-    world and reading."""
-    t5 = open_loop(select(df, "table5"))
-    t5 = t5[t5["filter"] == "stb_phd"]
-    out: list[Claim] = []
-    g_paper = paper_gamma_star()
-    for (world, reading), grp in t5.groupby(["world", "reading"]):
-        setting = f"world={world}, reading={reading}"
-        gammas = sorted(grp["gamma"].unique())
-        by = {g: grp[np.isclose(grp["gamma"], g)] for g in gammas}
-        if 0.0 in by and 1.0 in by:
-            interior = [g for g in gammas if 0 < g < 1]
-            if interior:
-                ours = min(interior, key=lambda g: by[g]["ospa_pct"].mean())
-                for who, g in (("ours", ours), ("the paper's", g_paper)):
-                    if not any(np.isclose(g, x) for x in interior):
-                        continue
-                    g = next(x for x in interior if np.isclose(g, x))
-                    family = [
-                        (
-                            f"table5 OSPA: γ = {g:g} ({who} γ*) lower than γ = {e:g}",
-                            setting,
-                            stats.paired_test(paired(by[g], by[e], "ospa_pct")),
-                            -1,
-                            "points",
-                        )
-                        for e in (0.0, 1.0)
-                    ]
-                    out += decide(family, f"table5/{setting}/{who}")
-        for metric in ("mean_error_cm", "atcd_pct"):
-            if len(gammas) >= 3:
-                sign = paper_trend(metric)
-                word = "falls" if sign < 0 else "rises"
-                t = stats.paired_test(per_trial_slope(grp, "gamma", metric))
-                unit = f"{UNITS[metric]} per unit γ"
-                out += decide(
-                    [
-                        (
-                            f"table5 {METRIC_WORDS[metric]} {word} with γ (the paper's trend)",
-                            setting,
-                            t,
-                            sign,
-                            unit,
-                        )
-                    ],
-                    f"table5/{setting}/{metric}",
-                )
-    return out
+def per_trial(arm: pd.DataFrame, metric: str, n: int) -> pd.Series:
+    """An arm's value per (seed, trial) for trials < n; run times: the median over the
+    arm's repeated runs (one per run directory), so no chunk time is ever divided by N."""
+    a = arm[arm["trial"] < n]
+    if metric == "comp_time_s":
+        return np.log(a.groupby(KEYS)[metric].median())
+    return a.set_index(KEYS)[metric]
 
 
-def two_factor(df: pd.DataFrame, metric: str, resamples: int = 2000, seed: int = 0):
-    """metric ~ b0 + b_loss loss + b_mass mass by least squares; the effects are the
-    changes over the tested ranges, Delta_loss = b_loss (max - min loss) and likewise for
-    mass; replicates by a cluster bootstrap over the trial index (a trial's cells share its
-    seed). Returns (estimates, replicates (R, 2), partial eta^2 of each factor, N)."""
-    d = df[np.isfinite(df[metric].to_numpy(dtype=float))]
-    X = np.column_stack([np.ones(len(d)), d["loss"], d["mass"]]).astype(float)
-    y = d[metric].to_numpy(dtype=float)
-    span = np.array([np.ptp(d["loss"]), np.ptp(d["mass"])])
+def tc_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """TC Time a - b with a failed grasp (NaN) later than any completed one; both failed: tie."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    fa, fb = np.isnan(a), np.isnan(b)
+    d = np.where(fa | fb, 0.0, a - b)
+    return np.where(fa & ~fb, np.inf, np.where(fb & ~fa, -np.inf, d))
 
-    def effects(rows: np.ndarray) -> np.ndarray:
-        beta = np.linalg.lstsq(X[rows], y[rows], rcond=None)[0]
-        return beta[1:] * span
 
-    est = effects(np.arange(len(d)))
-    ids = d["trial"].to_numpy()
-    uniq = np.unique(ids)
-    groups = [np.flatnonzero(ids == u) for u in uniq]
-    rng = np.random.default_rng(seed)
-    reps = np.array(
-        [
-            effects(np.concatenate([groups[i] for i in rng.integers(0, len(uniq), len(uniq))]))
-            for _ in range(resamples)
-        ]
+def estimate(spec: ClaimSpec, units: np.ndarray):
+    if spec.estimand == "sign_share":
+        return stats.sign_share(units)
+    return stats.trimmed(units)
+
+
+def side_effects(a: pd.DataFrame, b: pd.DataFrame, n: int) -> tuple[float, float]:
+    """Track loss and d-bar beside an error claim: the trimmed mean of their paired a - b."""
+    out = []
+    for metric in ("track_loss", "mean_error_cm"):
+        if metric not in a or metric not in b:
+            out.append(float("nan"))
+            continue
+        d = (per_trial(a, metric, n) - per_trial(b, metric, n)).dropna().to_numpy()
+        out.append(float(stats.trimmed_stats(d)[0]) if d.size else float("nan"))
+    return out[0], out[1]
+
+
+def same_as(a: pd.DataFrame, b: pd.DataFrame, n: int, metric: str) -> float:
+    """max |a - b| of metric over the trials < n if the two arms coincide on it (then every
+    claim on it would print the same row twice), else NaN."""
+    x, y = (
+        f[f["trial"] < n].drop_duplicates(KEYS).set_index(KEYS)[[metric]].sort_index()
+        for f in (a, b)
     )
-    rss_full = np.sum((y - X @ np.linalg.lstsq(X, y, rcond=None)[0]) ** 2)
-    eta = []
-    for drop in (1, 2):
-        Xr = np.delete(X, drop, axis=1)
-        rss = np.sum((y - Xr @ np.linalg.lstsq(Xr, y, rcond=None)[0]) ** 2)
-        eta.append((rss - rss_full) / rss if rss > 0 else float("nan"))
-    return est, reps, eta, len(uniq)
+    if not x.index.equals(y.index):
+        return float("nan")
+    return stats.coincide(x.to_numpy(), y.to_numpy())
 
 
-def table7_claims(df: pd.DataFrame) -> list[Claim]:
-    """Table 7 as a two-factor model per world: the loss rate raises OSPA, and more than the
-    mass does (over the tested ranges); computation time against mass (what is timed is
-    said in the setting)."""
-    t7 = open_loop(select(df, "table7"))
-    out: list[Claim] = []
-    for world, w in t7.groupby("world"):
-        if w["loss"].nunique() < 2 or w["mass"].nunique() < 2:
-            continue
-        est, reps, eta, n = two_factor(w, "ospa_pct")
-        setting = (
-            f"world={world}, OSPA ~ loss + mass (partial η²: loss {eta[0]:.2f}, mass {eta[1]:.2f})"
-        )
-        rise = stats.bootstrap_test(est[0], reps[:, 0], n)
-        more = stats.bootstrap_test(est[0] - abs(est[1]), reps[:, 0] - np.abs(reps[:, 1]), n)
-        out += decide(
-            [
-                (
-                    "table7 OSPA rises with the loss rate (over its tested range)",
-                    setting,
-                    rise,
-                    +1,
-                    "points",
-                ),
-                (
-                    "table7 the loss rate raises OSPA more than the mass does",
-                    setting,
-                    more,
-                    +1,
-                    "points",
-                ),
-            ],
-            f"table7/{world}",
-        )
-        cog = w["cog_time_s"].fillna(0.0) if "cog_time_s" in w else pd.Series(0.0, index=w.index)
-        with_cog = bool((cog > 0).any())
-        what = "the filter loop plus the deformable body's per-element CoG computation"
-        if not with_cog:
-            what = "the filter loop only (no per-element CoG computation in these runs' timed path)"
-        x = w["mass"].to_numpy(dtype=float)
-        y = (w["comp_time_s"] + cog).to_numpy(dtype=float) * 1e3
-        est = slope(x, y)
-        ids = w["trial"].to_numpy()
-        uniq = np.unique(ids)
-        rng = np.random.default_rng(1)
-        reps = []
-        for _ in range(2000):
-            rows = np.concatenate(
-                [np.flatnonzero(ids == uniq[i]) for i in rng.integers(0, len(uniq), len(uniq))]
-            )
-            reps.append(slope(x[rows], y[rows]))
-        t = stats.bootstrap_test(est, np.array(reps), len(uniq))
-        out += decide(
-            [
-                (
-                    "table7 computation time rises with the mass",
-                    f"world={world}, timed: {what}",
-                    t,
-                    +1,
-                    "ms per kg",
+def paired(spec: ClaimSpec, claim, setting, a, b, sign, n, note="") -> Candidate | None:
+    """The comparison a - b of spec.metric over the trials both have (< n)."""
+    if a.empty or b.empty or spec.metric not in a or spec.metric not in b:
+        return None
+    x, y = per_trial(a, spec.metric, n), per_trial(b, spec.metric, n)
+    x, y = (v.to_numpy(dtype=float) for v in x.align(y, join="inner"))
+    d = tc_difference(x, y) if spec.metric == "tc_time_s" else x - y
+    tl, dbar = (
+        (np.nan, np.nan) if spec.timing or spec.metric == "tc_time_s" else side_effects(a, b, n)
+    )
+    return Candidate(spec, claim, setting, estimate(spec, d), sign, d, tl, dbar, note)
+
+
+def merge_coincident(
+    arms: list[tuple[str, pd.DataFrame]], n: int, metric: str, where: str, notes: list
+) -> list[tuple[str, pd.DataFrame]]:
+    """Arms whose metric coincides on every trial become one (the first keeps its frame, the
+    labels join), before any family is formed; the note says by how much they agree."""
+    kept: list[tuple[str, pd.DataFrame]] = []
+    for label, frame in arms:
+        for i, (klabel, kframe) in enumerate(kept):
+            gap = np.nan if frame.empty or kframe.empty else same_as(kframe, frame, n, metric)
+            if np.isfinite(gap):
+                kept[i] = (f"{klabel} = {label}", kframe)
+                notes.append(
+                    f"{where}: {klabel} and {label} coincide to {gap:.1g} in this scenario "
+                    f"({WORDS.get(metric, metric)} on every trial): one comparison"
                 )
-            ],
-            f"table7/{world}/time",
-        )
-    return out
+                break
+        else:
+            kept.append((label, frame))
+    return kept
 
 
-def mismatch_claims(df: pd.DataFrame) -> list[Claim]:
-    """Per world knob value and reading: does some gamma > 0 beat gamma = 0 (OSPA, d-bar)?"""
-    mm = open_loop(select(df, "mismatch"))
-    mm = mm[mm["filter"] == "stb_phd"]
-    out: list[Claim] = []
-    for (knob, reading), grp in mm.groupby(["knob", "reading"]):
-        base = grp[np.isclose(grp["gamma"], 0.0)]
-        if base.empty:
-            continue
-        for metric in ("ospa_pct", "mean_error_cm"):
-            family = [
-                (
-                    f"mismatch {METRIC_WORDS[metric]}: γ = {g:g} lower than γ = 0",
-                    f"{knob}, reading={reading}",
-                    stats.paired_test(paired(grp[np.isclose(grp["gamma"], g)], base, metric)),
-                    -1,
-                    UNITS[metric],
-                )
-                for g in sorted(grp["gamma"].unique())
-                if g > 0
+def sel(df: pd.DataFrame, **eq) -> pd.DataFrame:
+    for k, v in eq.items():
+        df = df[np.isclose(df[k], v)] if isinstance(v, float) else df[df[k] == v]
+    return df
+
+
+def reading_name(label: str) -> str:
+    return READINGS.get(label, label)
+
+
+def versus(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
+    """The subject against each of spec.versus, per world and setting (Table 4)."""
+    out = []
+    data = sel(df, tag=spec.experiment, controller=spec.controller)
+    for world in spec.worlds:
+        w = sel(data, world=world)
+        for setting in spec.settings:
+            pred = {
+                nm: "kinematic" if setting == "paper" and nm in PAPER_KINEMATIC else "force"
+                for nm in spec.versus
+            }
+            subject = sel(w, filter=spec.subject, prediction="force", reading="default")
+            arms = [
+                (LABELS.get(nm, nm), sel(w, filter=nm, prediction=pred[nm])) for nm in spec.versus
             ]
-            out += decide(family, f"mismatch/{knob}/{reading}/{metric}")
+            text = f"world={world}, {SETTINGS[setting]}"
+            if spec.controller != "none":
+                text += ", posture-corrected runs (failed grasps last)"
+            if spec.timing:
+                text += ", per-trial wall clock (median of repeated runs)"
+            else:  # a method that coincides with the subject or another is one method here
+                arms = [(LABELS[spec.subject], subject), *arms]
+                arms = merge_coincident(arms, spec.n, spec.metric, text, notes)
+                if arms and arms[0][0] != LABELS[spec.subject]:
+                    notes.append(f"{text}: no comparison with {arms[0][0].split(' = ', 1)[1]}")
+                arms = arms[1:]
+            for label, arm in arms:
+                sign = spec.sign
+                if sign is None:
+                    first = label.split(" = ")[0]
+                    sign = paper_sign("table4", LABELS[spec.subject], first, spec.paper_metric)
+                    if sign is None:
+                        continue
+                word = {-1: "lower than", 1: "higher than", 0: "no different from"}[sign]
+                claim = spec.claim.format(word=word, other=label)
+                c = paired(spec, claim, text, subject, arm, sign, spec.n)
+                if c is not None and spec.estimand == "sign_share":
+                    # A share of a few tied pairs can repeat another pair's numbers exactly:
+                    # the printed setting names the pair, the family stays the setting's.
+                    pair = f"{text}; pairs {LABELS[spec.subject]} - {label}"
+                    c = replace(c, setting=pair, scope=text)
+                if c is not None:
+                    out.append(c)
     return out
 
 
-def all_claims(df: pd.DataFrame) -> list[Claim]:
-    df = with_settings(df)
-    return table4_claims(df) + table5_claims(df) + table7_claims(df) + mismatch_claims(df)
+def by_reading(spec: ClaimSpec, df: pd.DataFrame):
+    """(world, reading name, frame) of spec's STB-PHD runs, per world and listed reading."""
+    data = sel(df, tag=spec.experiment, controller=spec.controller, filter="stb_phd")
+    for world in spec.worlds:
+        w = sel(data, world=world)
+        names = w["reading"].map(reading_name)
+        for reading in spec.readings or ("default",):
+            yield world, reading, w[names == reading]
 
 
-def claims_frame(claims: list[Claim]) -> pd.DataFrame:
+def optimum(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
+    """The interior optimum as ONE intersection-union claim: metric at gamma* lower than at
+    every gamma of spec.against (Table 5)."""
+    best = paper_gamma_star() if spec.best == "paper" else float(spec.best)
+    out = []
+    for world, reading, grp in by_reading(spec, df):
+        arm = sel(grp, gamma=best)
+        setting = f"world={world}, reading={reading}"
+        parts, units = [], []
+        for g in spec.against:
+            other = sel(grp, gamma=float(g))
+            if arm.empty or other.empty:
+                break
+            c = paired(spec, "", setting, arm, other, -1, spec.n)
+            if c is None:
+                break
+            parts.append(c.est)
+            units.append(c.units)
+        else:
+            if parts:
+                est = stats.AllOf(tuple(parts), -1)
+                worst = int(np.argmax([p.effect for p in parts]))
+                tl, dbar = side_effects(arm, sel(grp, gamma=float(spec.against[worst])), spec.n)
+                what = " and ".join(f"γ = {g:g}" for g in spec.against)
+                claim = spec.claim.format(best=f"{best:g}", against=what)
+                out.append(Candidate(spec, claim, setting, est, -1, units[worst], tl, dbar))
+    return out
+
+
+def fit_effect(g: pd.DataFrame, y: str, factor: str, covariates: tuple, span: float) -> float:
+    """Within one trial: the least-squares coefficient of factor in y ~ 1 + factor +
+    covariates over the trial's cells, times the factor's tested range."""
+    g = g[np.isfinite(g[y].to_numpy(dtype=float))]
+    cols = [factor, *[c for c in covariates if g[c].nunique() > 1]]
+    if g[factor].nunique() < 2:
+        return float("nan")
+    X = np.column_stack([np.ones(len(g)), g[cols].to_numpy(dtype=float)])
+    beta = np.linalg.lstsq(X, g[y].to_numpy(dtype=float), rcond=None)[0]
+    return float(beta[1] * span)
+
+
+def trend_units(spec: ClaimSpec, grp: pd.DataFrame, metric: str) -> np.ndarray:
+    """One value per trial < n: the within-trial fitted effect of spec.factor over its range
+    (run times: of the log median time; TC Time: the sign of the later-minus-earlier count
+    between the highest and the lowest level, failed grasps last)."""
+    g = grp[grp["trial"] < spec.n]
+    if metric == "comp_time_s":
+        cells = [spec.factor, *spec.covariates, *KEYS]
+        g = g.groupby(cells, as_index=False)[metric].median()
+        g[metric] = np.log(g[metric])
+    span = float(np.ptp(g[spec.factor])) if len(g) else 0.0
+    out = []
+    for _, t in g.groupby(KEYS):
+        if metric == "tc_time_s":  # highest against lowest level, cell by cell
+            ends = [
+                t[np.isclose(t[spec.factor], x)].sort_values(list(spec.covariates))[metric]
+                for x in (t[spec.factor].max(), t[spec.factor].min())
+            ]
+            out.append(float(np.sign(np.sign(tc_difference(*ends)).sum())))
+        else:
+            out.append(fit_effect(t, metric, spec.factor, spec.covariates, span))
+    return np.asarray(out, dtype=float)
+
+
+def trend(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
+    """A trend in spec.factor within trials (Tables 5 and 7), per world (and reading)."""
+    out = []
+    for world, reading, grp in by_reading(spec, df):
+        if grp.empty or spec.metric not in grp or grp[spec.factor].nunique() < 2:
+            continue
+        setting = f"world={world}"
+        if spec.readings:
+            setting += f", reading={reading}"
+        if spec.covariates:
+            setting += f", per-trial fit over {spec.factor} × {' × '.join(spec.covariates)}"
+        setting += ", open loop" if spec.controller == "none" else ", posture-corrected runs"
+        if spec.timing:
+            setting += ", per-trial wall clock (median of repeated runs)"
+        levels = sorted(grp[spec.factor].unique())
+        lo, hi = (sel(grp, **{spec.factor: float(x)}) for x in (levels[0], levels[-1]))
+        if not spec.timing and spec.metric != "tc_time_s":
+            gap = np.nan if spec.covariates else same_as(lo, hi, spec.n, spec.metric)
+            if np.isfinite(gap):
+                notes.append(
+                    f"{setting}: {spec.factor} changes nothing (outputs coincide to {gap:.1g})"
+                )
+                continue
+        units = trend_units(spec, grp, spec.metric)
+        sign = spec.sign if spec.sign is not None else paper_trend(spec.paper_metric)
+        word = {-1: "falls", 1: "rises", 0: "does not change materially"}[sign]
+        note = ""
+        if spec.covariates and spec.metric not in ("comp_time_s", "tc_time_s"):
+            g = grp[(grp["trial"] < spec.n) & np.isfinite(grp[spec.metric])]
+            fac = [spec.factor, *spec.covariates]
+            eta = stats.partial_eta2(g[spec.metric], g[fac].to_numpy(dtype=float), g["trial"])
+            note = "partial η² with trial blocks: " + ", ".join(
+                f"{f} {e:.3f}" for f, e in zip(fac, eta, strict=True)
+            )
+        side = {"track_loss": float("nan"), "mean_error_cm": float("nan")}
+        if not spec.timing and spec.metric != "tc_time_s":
+            for k in side:
+                u = trend_units(spec, grp, k) if k in grp else np.zeros(0)
+                u = u[np.isfinite(u)]
+                side[k] = float(stats.trimmed_stats(u)[0]) if u.size else float("nan")
+        tl, dbar = side["track_loss"], side["mean_error_cm"]
+        claim = spec.claim.format(word=word)
+        out.append(
+            Candidate(spec, claim, setting, estimate(spec, units), sign, units, tl, dbar, note)
+        )
+    return out
+
+
+def slope(t: np.ndarray, y: np.ndarray) -> float:
+    """The least-squares slope sum (t - mean t)(y - mean y) / sum (t - mean t)^2."""
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    dt = t - t.mean()
+    return float(dt @ (y - y.mean()) / (dt @ dt)) if ok.sum() > 1 else float("nan")
+
+
+def drift(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
+    """Table 3's "no drift": the per-trial slope (cm/s) of the reference's distance to the
+    truth, or of the per-step OSPA, over the lift, every volume's trials pooled."""
+    out = []
+    data = sel(df, tag=spec.experiment)
+    for world in spec.worlds:
+        w = sel(data, world=world)
+        units = []
+        for run in sorted(w["run_dir"].unique()):
+            steps = pd.read_parquet(Path(run) / "trials.parquet")
+            steps = steps[steps["trial"] < spec.n]
+            for _, s in steps.groupby("trial"):
+                if spec.series == "ref":
+                    e = (
+                        np.linalg.norm(
+                            s[[f"ref_{a}_m" for a in "xyz"]].to_numpy()
+                            - s[[f"true_{a}_m" for a in "xyz"]].to_numpy(),
+                            axis=1,
+                        )
+                        * 100.0
+                    )
+                else:
+                    e = s["ospa_cm"].to_numpy(dtype=float)
+                units.append(slope(s["t"].to_numpy(dtype=float), e))
+        if units:
+            u = np.asarray(units)
+            setting = f"world={world}, {w['meat'].nunique()} volumes pooled"
+            out.append(Candidate(spec, spec.claim, setting, estimate(spec, u), 0, u))
+    return out
+
+
+def mismatch(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
+    """Per world knob value and reading: each gamma of spec.gammas against gamma = 0 (gammas
+    whose metric coincides merged first)."""
+    out = []
+    mm = sel(df, tag=spec.experiment, controller=spec.controller, filter="stb_phd")
+    for (knob, label), grp in mm.groupby(["knob", "reading"], sort=True):
+        setting = f"world={grp['world'].iloc[0]}, knob {knob}, reading={reading_name(label)}"
+        arms = [(f"γ = {g:g}", sel(grp, gamma=float(g))) for g in (0.0, *spec.gammas)]
+        arms = merge_coincident(arms, spec.n, spec.metric, setting, notes)
+        base = arms[0][1]  # gammas that give gamma = 0's output joined it (said in the notes)
+        for arm_label, arm in arms[1:]:
+            claim = spec.claim.format(arm=arm_label)
+            out.append(paired(spec, claim, setting, arm, base, spec.sign, spec.n))
+    return out
+
+
+KIND = {"versus": versus, "optimum": optimum, "trend": trend, "drift": drift, "mismatch": mismatch}
+
+
+def agreement(spec: ClaimSpec, verdict: str, sign: int) -> str:
+    """Whether the verdict agrees with the paper's claim ('' for claims the paper does not
+    make: our sanity filters, the mismatch map)."""
+    if not spec.paper_claim:
+        return ""
+    if verdict == "undecided":
+        return "open"
+    ok = {"supported": sign != 0, "equivalent": sign == 0, "contradicted": False}[verdict]
+    return "agrees" if ok else "disagrees"
+
+
+def decide_families(cands: list[Candidate], alpha: float) -> list[Row]:
+    """Bonferroni within each family (claims sharing a family name and a setting)."""
+    size: dict[tuple[str, str], int] = {}
+    for c in cands:
+        size[c.family_key] = size.get(c.family_key, 0) + 1
+    rows = []
+    for c in cands:
+        m = size[c.family_key]
+        d = stats.decide(c.est, c.sign, c.spec.sesoi, m, alpha)
+        direction = {-1: "lower", 1: "higher", 0: "equal"}[c.sign]
+        rows.append(
+            Row(
+                c.claim,
+                c.setting,
+                d.verdict,
+                c.est.estimand,
+                float(c.est.effect),
+                d.ci_low,
+                d.ci_high,
+                d.p,
+                int(c.est.n),
+                float(c.spec.sesoi),
+                d.level,
+                m,
+                f"{c.spec.family}/{c.setting}",
+                direction,
+                agreement(c.spec, d.verdict, c.sign),
+                c.track_loss,
+                c.dbar,
+                c.spec.unit or UNITS.get(c.spec.metric, ""),
+                c.note,
+                c.spec.id,
+                tuple(c.units),
+            )
+        )
+    return rows
+
+
+def all_claims(df: pd.DataFrame, design: Design) -> tuple[list[Row], list[str]]:
+    """Every claim of the design on the runs in df (with_settings applied), and the notes
+    (coincident methods, settings without an effect)."""
+    notes: list[str] = []
+    cands = []
+    for spec in design.claims:
+        for c in KIND[spec.kind](spec, df, notes):
+            if c is None:
+                continue
+            u = c.units[~np.isnan(c.units)]
+            if u.size and np.all(u == u[0]):  # no spread: nothing to infer, no row
+                notes.append(
+                    f"{c.setting}: {c.claim}: all {u.size} trials give {u[0]:g} (no spread)"
+                )
+                continue
+            cands.append(c)
+    return decide_families(cands, design.alpha), list(dict.fromkeys(notes))
+
+
+def claims_frame(rows: list[Row]) -> pd.DataFrame:
     """claims.csv: one row per claim and setting."""
-    return pd.DataFrame([asdict(c) for c in claims], columns=CSV_COLUMNS + ["unit", "family"])[
-        CSV_COLUMNS
-    ]
+    return pd.DataFrame([asdict(replace(r, units=())) for r in rows], columns=CSV_COLUMNS)

@@ -10,8 +10,9 @@ from pathlib import Path
 import pandas as pd
 
 from stbphd_cli.io import atomic_write_text
-from stbphd_cli.report import stats
-from stbphd_cli.report.claims import all_claims, claims_frame, with_settings
+from stbphd_cli.report.claims import with_settings
+from stbphd_cli.report.claims_text import claims_section, mismatch_map
+from stbphd_cli.report.design import load_design
 from stbphd_cli.report.figures import all_figures, mismatch_figures
 from stbphd_cli.report.tables import TABLES, discover, load_summaries, recordings_table
 
@@ -36,23 +37,6 @@ def footnotes(df: pd.DataFrame, name: str) -> list[str]:
     return [f"{i + 1}. {n}" for i, n in enumerate(notes)]
 
 
-def mismatch_table(claims) -> pd.DataFrame:
-    """The knob values at which some gamma > 0 beats gamma = 0 significantly, and by how much."""
-    rows = [c for c in claims if c.family.startswith("mismatch/") and c.verdict == "supported"]
-    return pd.DataFrame(
-        [
-            {
-                "knob, reading": c.setting,
-                "comparison": c.claim.split(": ", 1)[1],
-                "effect": f"{c.effect:+.3g} {c.unit} [{c.ci_low:+.3g}, {c.ci_high:+.3g}]",
-                "p (Holm)": f"{c.p:.2g}",
-                "N": c.n,
-            }
-            for c in rows
-        ]
-    )
-
-
 def write_report(paths: list[Path], out: Path) -> list[Path]:
     runs = discover(paths)
     df = load_summaries(runs)
@@ -73,32 +57,10 @@ def write_report(paths: list[Path], out: Path) -> list[Path]:
         "`data/paper_tables.csv` (Li et al., Symmetry 2025, 17(11), 1857).",
         "",
     ]
-    claims = all_claims(df)
-    cf = claims_frame(claims)
-    atomic_write_text(out / "claims.csv", cf.to_csv(index=False))
+    claims, claim_lines, mismatch_lines = claims_section(df, load_design())
+    atomic_write_text(out / "claims.csv", claims.to_csv(index=False))
     written.append(out / "claims.csv")
-    counts = (
-        cf["verdict"].value_counts().reindex(list(stats.VERDICTS), fill_value=0)
-        if len(cf)
-        else None
-    )
-    sections += ["## The paper's claims, decided by paired statistics", ""]
-    if counts is not None:
-        sections += [
-            f"{len(cf)} claim rows (claims.csv): "
-            + ", ".join(f"{v} {counts[v]}" for v in stats.VERDICTS)
-            + ". Paired over trials that share a true trajectory; Wilcoxon signed-rank "
-            "(bootstrap for "
-            "the two-factor and slope effects), Holm across the comparisons of a claim, α = "
-            f"{stats.ALPHA}; "
-            "`undecided` rows say how many trials would decide them (docs/metrics.md).",
-            "",
-        ]
-        sections += [
-            f"- {c.sentence()}" for c in claims if not c.family.startswith("mismatch/")
-        ] + [""]
-    else:
-        sections += ["No runs with a table tag: no claim to decide.", ""]
+    sections += claim_lines
     for name, fn in TABLES.items():
         md, num = fn(df)
         notes = footnotes(df, name)
@@ -107,23 +69,9 @@ def write_report(paths: list[Path], out: Path) -> list[Path]:
         atomic_write_text(out / f"{name}.csv", num.to_csv(index=False))
         written += [out / f"{name}.md", out / f"{name}.csv"]
         sections += [f"## {name.capitalize()}", "", text, "", *notes, ""]
-    mm = [c for c in claims if c.family.startswith("mismatch/")]
-    if mm:
-        table = mismatch_table(claims)
-        knobs = sorted({c.setting for c in mm})
-        sections += [
-            "## Where does the compensation help? (`experiment=mismatch`)",
-            "",
-            f"{len(knobs)} knob settings × readings; {len(table)} of them have some γ > 0 "
-            "significantly better than γ = 0 on OSPA or d̄:",
-            "",
-            table.to_markdown(index=False) if not table.empty else "(none)",
-            "",
-        ]
-        atomic_write_text(
-            out / "mismatch.md",
-            table.to_markdown(index=False) + "\n" if not table.empty else "none\n",
-        )
+    if mismatch_lines:
+        sections += mismatch_lines
+        atomic_write_text(out / "mismatch.md", mismatch_map(claims).to_markdown(index=False) + "\n")
         written.append(out / "mismatch.md")
     rec = df[df["source"] != "simulator"] if "source" in df else df.iloc[0:0]
     if not rec.empty:

@@ -1,0 +1,22 @@
+# @package _global_
+# Computation time for Table 5's Comp. Time column (STB-PHD against gamma): every method timed per trial (chunk=1: each trial
+# is its own chunk, its filter loop timed alone) in `repeat` independent runs of the same
+# job, the repeats outermost so that a change of machine load falls on every method alike.
+# The claims use each trial's median over the repeats (conf/claims.yaml); no time is a
+# chunk's divided by its trial count. `stbphd reproduce` sets trials, repeats and seed and
+# runs these jobs one at a time whatever --jobs says.
+#   stbphd run -m experiment=timing_table5 repeat=0,1,2
+defaults:
+  - override /filter: stb_phd
+
+tag: timing_table5
+chunk: 1
+trials: 10
+hydra:
+  sweep:
+    dir: outputs/reproduce/timing_table5
+  sweeper:
+    params:
+      repeat: 0,1,2
+      world: ideal,paper
+      gamma: 0,0.3,0.5,0.7,1
