@@ -7,12 +7,15 @@
 # trials) and `pilot` for `stbphd reproduce --plan` (the a priori power analysis on the
 # pilot seed, which the confirmatory run never reuses).
 #
-# How the N were derived: `stbphd reproduce --plan` ran the pilot design (seed 1000) and
-# gave each claim the N at which its verdict has 80 % power at the pilot's estimate, level
-# alpha / m (stats.planned_n: normal approximation, the pilot's sd raised to its 80 % upper
-# confidence bound), at least 10 and at most the experiment's `cap` (its budget: a claim
-# whose pilot effect lies on the edge of its sesoi gets the cap). The figures are in the
-# comments beside each n.
+# How the N were derived: `stbphd reproduce --plan` ran the pilot design (seed 1000: table3
+# 10 trials, table4 20, table5 20, table7 10, mismatch 10, timing 8 x 3 runs; 32 min on the
+# shared 2-core machine) and gave each claim the N at which its verdict has 80 % power at the
+# pilot's estimate, level alpha / m (stats.planned_n: Student-t approximation at the trimmed
+# mean's degrees of freedom, the pilot's sd raised to its 80 % upper confidence bound), the
+# largest over its rows, at least 10 and at most the experiment's cap (a claim whose pilot
+# effect lies on the edge of its sesoi asks for any N; the cap is the budget: table4 and
+# mismatch are capped below the pilot's 200 and 60 so that the design runs in ~1.5 h on
+# today's pipeline and in minutes on the batched one). The pilot's figure is beside each n.
 #
 # Directions: `paper` reads the sign of (STB-PHD - other) from data/paper_tables.csv
 # (paper_metric: which of its columns), the others restate the paper's text (quoted).
@@ -21,14 +24,15 @@ seed: 0
 pilot_seed: 1000
 
 experiments:
-  table3: {design: 40, quick: 3, pilot: 10, cap: 100}
-  table4: {design: 60, quick: 6, pilot: 20, cap: 200}
-  table5: {design: 60, quick: 6, pilot: 20, cap: 200}
-  table7: {design: 40, quick: 4, pilot: 10, cap: 100}
-  mismatch: {design: 30, quick: 4, pilot: 10, cap: 60}
-  timing_table4: {design: 20, quick: 8, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
-  timing_table5: {design: 20, quick: 8, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
-  timing_table7: {design: 20, quick: 8, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  # design: the largest n of its claims; cap: the budget the power analysis may ask for
+  table3: {design: 10, quick: 3, pilot: 10, cap: 100}
+  table4: {design: 100, quick: 4, pilot: 20, cap: 100}
+  table5: {design: 200, quick: 6, pilot: 20, cap: 200}
+  table7: {design: 100, quick: 3, pilot: 10, cap: 100}
+  mismatch: {design: 30, quick: 3, pilot: 10, cap: 30}
+  timing_table4: {design: 10, quick: 6, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  timing_table5: {design: 40, quick: 20, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  timing_table7: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
 
 claims:
   # Table 3: "the motion model effectively captured the CoG trajectory ... with no
@@ -43,7 +47,7 @@ claims:
     direction: equal
     sesoi: 0.1
     family: t3
-    n: 40
+    n: 10  # pilot: 10
   - id: t3_ospa
     kind: drift
     claim: "table3 no drift: STB-PHD's per-step OSPA keeps its level over the lift (slope)"
@@ -54,7 +58,7 @@ claims:
     direction: equal
     sesoi: 0.1
     family: t3
-    n: 40
+    n: 10  # pilot: 10
 
   # Table 4: STB-PHD "achieving optimal results across all three metrics: OSPA, ATCD and
   # TC time"; "the average estimation error of the STB-PHD algorithm was only 0.19 cm,
@@ -70,7 +74,7 @@ claims:
     direction: paper
     sesoi: 1.0
     family: t4_ospa
-    n: 60
+    n: 100  # pilot: 200, capped at 100
   - id: t4_ospa_starting_point
     kind: versus
     claim: "table4 OSPA: STB-PHD {word} {other}"
@@ -81,7 +85,7 @@ claims:
     direction: lower
     sesoi: 1.0
     family: t4_ospa
-    n: 60
+    n: 12  # pilot: 12
   - id: t4_error
     kind: versus
     claim: "table4 mean error (GOSPA): STB-PHD {word} {other}"
@@ -92,7 +96,7 @@ claims:
     direction: paper
     sesoi: 0.05
     family: t4_error
-    n: 60
+    n: 100  # pilot: 200, capped at 100
   - id: t4_error_starting_point
     kind: versus
     claim: "table4 mean error (GOSPA): STB-PHD {word} {other}"
@@ -103,7 +107,7 @@ claims:
     direction: lower
     sesoi: 0.05
     family: t4_error
-    n: 60
+    n: 11  # pilot: 11
   - id: t4_atcd
     kind: versus
     claim: "table4 ATCD: STB-PHD {word} {other}"
@@ -113,7 +117,7 @@ claims:
     direction: paper
     sesoi: 1.0
     family: t4_atcd
-    n: 60
+    n: 100  # pilot: 200, capped at 100
   - id: t4_tc
     kind: versus
     claim: "table4 TC Time: STB-PHD {word} {other} (the share of differing trials in which it completes later)"
@@ -125,7 +129,7 @@ claims:
     direction: paper
     sesoi: 0.25
     family: t4_tc
-    n: 60
+    n: 100  # pilot: 200, capped at 100
   - id: t4_time
     kind: versus
     claim: "table4 computation time: STB-PHD {word} {other}"
@@ -135,7 +139,7 @@ claims:
     direction: paper
     sesoi: 0.182  # log(1.2): a 20 % difference in run time
     family: t4_time
-    n: 20
+    n: 10  # pilot: 10
   - id: t4_sanity
     kind: versus
     claim: "sanity OSPA (not a paper claim): STB-PHD {word} {other}"
@@ -147,7 +151,7 @@ claims:
     sesoi: 1.0
     family: t4_sanity
     paper_claim: false
-    n: 60
+    n: 100  # pilot: 144, capped at 100
 
   # Table 5: "when gamma = 1 ... OSPA deteriorated"; gamma = 0 "its poorest performance";
   # "an optimal balance ... when gamma = 0.7" (the interior optimum, ONE intersection-union
@@ -163,7 +167,7 @@ claims:
     direction: lower
     sesoi: 1.0
     family: t5_optimum
-    n: 60
+    n: 21  # pilot: 21
   - id: t5_atcd
     kind: trend
     claim: "table5 ATCD {word} with γ (over 0-1)"
@@ -174,7 +178,7 @@ claims:
     direction: paper
     sesoi: 1.0
     family: t5_trend
-    n: 60
+    n: 200  # pilot: 200
   - id: t5_error
     kind: trend
     claim: "table5 mean error (GOSPA) {word} with γ (over 0-1)"
@@ -186,7 +190,7 @@ claims:
     direction: paper
     sesoi: 0.05
     family: t5_trend
-    n: 60
+    n: 200  # pilot: 200
   - id: t5_time
     kind: trend
     claim: "table5 computation time {word} with γ (over 0-1)"
@@ -196,7 +200,7 @@ claims:
     direction: paper
     sesoi: 0.182
     family: t5_time
-    n: 20
+    n: 40  # pilot: 40
 
   # Table 7 (Section 4.4): "the data loss rate significantly impacts the OSPA metric and the
   # mean error, while its effects on the ATCD metric, computation time, and TC Time are less
@@ -214,7 +218,7 @@ claims:
     direction: higher
     sesoi: 1.0
     family: t7_loss
-    n: 40
+    n: 100  # pilot: 100
   - id: t7_loss_error
     kind: trend
     claim: "table7 mean error (GOSPA) {word} with the F/T loss rate (over 5-15 %)"
@@ -225,7 +229,7 @@ claims:
     direction: higher
     sesoi: 0.05
     family: t7_loss
-    n: 40
+    n: 100  # pilot: 100
   - id: t7_loss_atcd
     kind: trend
     claim: "table7 ATCD {word} with the F/T loss rate (over 5-15 %)"
@@ -236,7 +240,7 @@ claims:
     direction: equal
     sesoi: 1.0
     family: t7_loss
-    n: 40
+    n: 100  # pilot: 100
   - id: t7_stable
     kind: trend
     claim: "table7 stable up to 15 % loss: track loss {word} with the F/T loss rate (over 5-15 %)"
@@ -247,7 +251,7 @@ claims:
     direction: equal
     sesoi: 0.05
     family: t7_loss
-    n: 40
+    n: 57  # pilot: 57
   - id: t7_mass_ospa
     kind: trend
     claim: "table7 OSPA {word} with the mass (over 5.25-5.74 kg)"
@@ -258,7 +262,7 @@ claims:
     direction: equal
     sesoi: 1.0
     family: t7_mass
-    n: 40
+    n: 72  # pilot: 72
   - id: t7_mass_atcd
     kind: trend
     claim: "table7 ATCD {word} with the mass (over 5.25-5.74 kg)"
@@ -269,7 +273,7 @@ claims:
     direction: equal
     sesoi: 1.0
     family: t7_mass
-    n: 40
+    n: 92  # pilot: 92
   - id: t7_mass_error
     kind: trend
     claim: "table7 mean error (GOSPA) {word} with the mass (over 5.25-5.74 kg)"
@@ -280,7 +284,7 @@ claims:
     direction: higher
     sesoi: 0.05
     family: t7_mass
-    n: 40
+    n: 72  # pilot: 72
   - id: t7_tc_loss
     kind: trend
     claim: "table7 TC Time {word} with the F/T loss rate (the share of trials completing later at 15 % than at 5 %)"
@@ -293,7 +297,7 @@ claims:
     direction: equal
     sesoi: 0.25
     family: t7_tc
-    n: 40
+    n: 10  # pilot: 10
   - id: t7_tc_mass
     kind: trend
     claim: "table7 TC Time {word} with the mass (the share of trials completing later at 5.74 kg than at 5.25 kg)"
@@ -306,7 +310,7 @@ claims:
     direction: equal
     sesoi: 0.25
     family: t7_tc
-    n: 40
+    n: 10  # pilot: 10
   - id: t7_time_mass
     kind: trend
     claim: "table7 computation time {word} with the mass (over 5.25-5.74 kg)"
@@ -317,7 +321,7 @@ claims:
     direction: higher
     sesoi: 0.182
     family: t7_time
-    n: 20
+    n: 10  # pilot: 10
   - id: t7_time_loss
     kind: trend
     claim: "table7 computation time {word} with the F/T loss rate (over 5-15 %)"
@@ -328,7 +332,7 @@ claims:
     direction: equal
     sesoi: 0.182
     family: t7_time
-    n: 20
+    n: 10  # pilot: 10
 
   # Where could the physics reference help? (not the paper's claims) gamma = 0.7 and 1
   # against gamma = 0 per world knob and reading (experiment=mismatch).
@@ -343,7 +347,7 @@ claims:
     sesoi: 1.0
     family: mm_ospa
     paper_claim: false
-    n: 30
+    n: 30  # pilot: 60, capped at 30
   - id: mm_error
     kind: mismatch
     claim: "mismatch GOSPA: {arm} lower than γ = 0"
@@ -355,4 +359,4 @@ claims:
     sesoi: 0.05
     family: mm_error
     paper_claim: false
-    n: 30
+    n: 30  # pilot: 60, capped at 30

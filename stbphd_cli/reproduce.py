@@ -42,18 +42,18 @@ ROOTS = {
     "pilot": "outputs/pilot",
     "smoke": "outputs/smoke",
 }
-# Seconds per job and per trial of a job, measured on the 2-core development machine with
-# today's pipeline (`stbphd reproduce --plan`, the pilot): the ETA's model, corrected as the
-# run goes by the ratio of measured to predicted time.
+# Seconds per job and per trial of a job, fitted to the pilot and a 2-trial smoke run on the
+# shared 2-core development machine (load average 5-6) with today's pipeline: the ETA's
+# model, corrected as the run goes by the ratio of measured to predicted time.
 COST = {
-    "table3": (0.8, 0.03),
-    "table4": (0.8, 0.09),
-    "table5": (0.6, 0.01),
-    "table7": (0.8, 0.04),
-    "mismatch": (0.6, 0.01),
-    "timing_table4": (0.9, 0.06),
-    "timing_table5": (0.5, 0.01),
-    "timing_table7": (0.5, 0.01),
+    "table3": (1.5, 0.26),
+    "table4": (1.9, 0.39),
+    "table5": (4.2, 0.02),
+    "table7": (3.6, 0.01),
+    "mismatch": (0.75, 0.14),
+    "timing_table4": (1.4, 0.23),
+    "timing_table5": (0.9, 0.11),
+    "timing_table7": (1.1, 0.05),
 }
 
 
@@ -163,11 +163,13 @@ def plan(design, root: Path) -> list[str]:
     need: dict[str, int] = {}
     for spec in design.claims:
         cap = design.experiments[spec.experiment].cap
-        ns = [
-            stats.planned_n(np.asarray(r.units), spec.sesoi, r.m, spec.estimand, n_max=cap)
-            for r in rows
-            if r.id == spec.id
-        ]
+        ns = []
+        for r in (r for r in rows if r.id == spec.id):
+            k = r.per_trial  # units per trial index (Table 3: one per volume)
+            units = stats.planned_n(
+                np.asarray(r.units), spec.sesoi, r.m, spec.estimand, n_min=10 * k, n_max=cap * k
+            )
+            ns.append(math.ceil(units / k))
         need[spec.id] = max(ns) if ns else cap
     trials = {}
     for spec in design.claims:

@@ -29,21 +29,17 @@ def test_trimmed_mean_and_its_standard_error_by_hand():
     assert se == pytest.approx(float(sps.mstats.trimmed_stde(d, limits=(0.2, 0.2))))
 
 
-def test_bootstrap_t_interval_is_the_brute_force_one():
-    """The interval from the same resamples recomputed one by one with scipy: theta_hat -+
-    u_(j) se, u the sorted |theta* - theta_hat| / se*, j = ceil(0.95 (B + 1))."""
+def test_percentile_interval_is_the_brute_force_one():
+    """The interval from the same resamples recomputed one by one with scipy: the j-th and
+    k-th of the sorted trimmed means, j = floor(0.025 (B + 1)), k = ceil(0.975 (B + 1))."""
     rng = np.random.default_rng(0)
     d = rng.lognormal(0, 1, 15)
     t = stats.trimmed(d, resamples=199, seed=3)
     idx = np.random.default_rng(3).integers(0, d.size, size=(199, d.size))
-    est, se = sps.trim_mean(d, 0.2), float(sps.mstats.trimmed_stde(d, limits=(0.2, 0.2)))
-    u = sorted(
-        abs(sps.trim_mean(d[i], 0.2) - est) / float(sps.mstats.trimmed_stde(d[i], (0.2, 0.2)))
-        for i in idx
-    )
-    j = math.ceil(0.95 * 200)
-    assert t.interval(0.05) == pytest.approx((est - u[j - 1] * se, est + u[j - 1] * se))
-    assert t.effect == pytest.approx(est) and t.n == 15
+    boot = sorted(sps.trim_mean(d[i], 0.2) for i in idx)
+    assert t.interval(0.05) == pytest.approx((boot[5 - 1], boot[195 - 1]))
+    assert t.interval(0.01) == pytest.approx((boot[1 - 1], boot[199 - 1]))
+    assert t.effect == pytest.approx(sps.trim_mean(d, 0.2)) and t.n == 15
 
 
 def test_trimmed_interval_covers_skewed_and_outage_differences():
@@ -152,7 +148,8 @@ def test_all_of_is_the_worst_component_at_a_over_j():
 def test_false_decisions_and_coverage_on_simulated_claims():
     """Skewed differences at n = 20, the truth at 0 (null), 0.5 s (inside) and 2.5 s beyond:
     no supported/contradicted verdict under the null or inside the sesoi beyond 5 % of 150
-    samples each, no 'equivalent' beyond it, and the interval holds the truth >= 90 %."""
+    samples each, no 'equivalent' beyond it, and the interval holds the truth in >= 88 % (its
+    ~94 % with the binomial noise of 150 samples, 3 standard errors)."""
     rng = np.random.default_rng(2)
     big = rng.lognormal(0, 0.8, 1_000_000)
     centre = sps.trim_mean(big, 0.2)
@@ -169,7 +166,7 @@ def test_false_decisions_and_coverage_on_simulated_claims():
         else:
             assert not np.isin(v, ["equivalent", "contradicted"]).any()
             assert np.mean(v == "supported") > 0.5
-        assert np.mean(hit) >= 0.9
+        assert np.mean(hit) >= 0.88
 
 
 def test_planned_n_is_the_t_approximation_and_reaches_its_power():

@@ -75,6 +75,7 @@ class Row:
     note: str
     id: str = ""
     units: tuple = field(default=(), repr=False)
+    per_trial: int = 1  # units per trial index (Table 3: one per volume)
 
     def sentence(self) -> str:
         """One line of the report, every number from this row."""
@@ -104,6 +105,7 @@ class Candidate:
     dbar: float = float("nan")
     note: str = ""
     scope: str = ""  # the family's setting, when the printed one names the pair compared
+    per_trial: int = 1  # units per trial index (Table 3: one per volume)
 
     @property
     def family_key(self) -> tuple[str, str]:
@@ -172,14 +174,15 @@ def estimate(spec: ClaimSpec, units: np.ndarray):
 
 
 def side_effects(a: pd.DataFrame, b: pd.DataFrame, n: int) -> tuple[float, float]:
-    """Track loss and d-bar beside an error claim: the trimmed mean of their paired a - b."""
+    """Track loss and d-bar beside an error claim: the mean of their paired a - b (descriptive:
+    a mean, so that the few trials that lose the target show)."""
     out = []
     for metric in ("track_loss", "mean_error_cm"):
         if metric not in a or metric not in b:
             out.append(float("nan"))
             continue
         d = (per_trial(a, metric, n) - per_trial(b, metric, n)).dropna().to_numpy()
-        out.append(float(stats.trimmed_stats(d)[0]) if d.size else float("nan"))
+        out.append(float(d.mean()) if d.size else float("nan"))
     return out[0], out[1]
 
 
@@ -331,9 +334,11 @@ def fit_effect(g: pd.DataFrame, y: str, factor: str, covariates: tuple, span: fl
     cols = [factor, *[c for c in covariates if g[c].nunique() > 1]]
     if g[factor].nunique() < 2:
         return float("nan")
+    v = g[y].to_numpy(dtype=float)
+    if np.ptp(v) == 0:
+        return 0.0  # exactly: a constant metric has no trend (lstsq would leave ~1e-17)
     X = np.column_stack([np.ones(len(g)), g[cols].to_numpy(dtype=float)])
-    beta = np.linalg.lstsq(X, g[y].to_numpy(dtype=float), rcond=None)[0]
-    return float(beta[1] * span)
+    return float(np.linalg.lstsq(X, v, rcond=None)[0][1] * span)
 
 
 def trend_units(spec: ClaimSpec, grp: pd.DataFrame, metric: str) -> np.ndarray:
@@ -398,7 +403,7 @@ def trend(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
             for k in side:
                 u = trend_units(spec, grp, k) if k in grp else np.zeros(0)
                 u = u[np.isfinite(u)]
-                side[k] = float(stats.trimmed_stats(u)[0]) if u.size else float("nan")
+                side[k] = float(u.mean()) if u.size else float("nan")
         tl, dbar = side["track_loss"], side["mean_error_cm"]
         claim = spec.claim.format(word=word)
         out.append(
@@ -442,7 +447,8 @@ def drift(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
         if units:
             u = np.asarray(units)
             setting = f"world={world}, {w['meat'].nunique()} volumes pooled"
-            out.append(Candidate(spec, spec.claim, setting, estimate(spec, u), 0, u))
+            c = Candidate(spec, spec.claim, setting, estimate(spec, u), 0, u)
+            out.append(replace(c, per_trial=int(w["meat"].nunique())))
     return out
 
 
@@ -509,6 +515,7 @@ def decide_families(cands: list[Candidate], alpha: float) -> list[Row]:
                 c.note,
                 c.spec.id,
                 tuple(c.units),
+                c.per_trial,
             )
         )
     return rows

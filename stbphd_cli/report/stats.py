@@ -6,16 +6,18 @@ trajectory), each giving one value d_i: a paired difference a_i - b_i, a within-
 or slope, a log ratio of run times. Two estimands:
 
 - `trimmed`: the 20 % trimmed mean of d (Tukey & McLaughlin 1963), theta_hat = the mean of
-  d_(k+1) .. d_(n-k), k = floor(0.2 n), with the symmetric bootstrap-t interval (Hall 1988;
-  Wilcox 2012, "Introduction to Robust Estimation and Hypothesis Testing", 3rd ed., 4.4.4):
+  d_(k+1) .. d_(n-k), k = floor(0.2 n), with the percentile bootstrap interval
 
-      theta_hat -+ u_(j) se,  se = s_w / ((1 - 2 g) sqrt(n)),  j = ceil((1 - a)(B + 1)),
+      [theta*_(j), theta*_(k)],  j = floor(a/2 (B + 1)),  k = ceil((1 - a/2)(B + 1)),
 
-  s_w the 20 % winsorized standard deviation, u_(1) <= .. <= u_(B) the sorted
-  |theta*_b - theta_hat| / se*_b over B = 1999 resamples of the units (a fixed generator: the
-  same data give the same interval). Why: at n = 10-40 it holds its level for normal, skewed
-  and outage-type differences (a few trials where one filter loses the target), where the
-  mean's t and percentile-bootstrap intervals under-cover (scripts/calibrate_claims.py).
+  theta*_(1) <= .. <= theta*_(B) the trimmed means of B = 1999 resamples of the units (a
+  fixed generator: the same data give the same interval), the method Wilcox recommends for
+  a 20 % trimmed mean ("Introduction to Robust Estimation and Hypothesis Testing", 3rd ed.,
+  2012, 4.4). Why: at n >= 10 it holds its level for normal, skewed and outage-type
+  differences (a few trials where one filter loses the target), where the mean's t and
+  percentile intervals under-cover; the bootstrap-t of the trimmed mean covers too but its
+  width is unstable at small n (resamples with almost no spread), the Tukey-McLaughlin t
+  interval under-covers skewed differences (measured: scripts/calibrate_claims.py).
 - `sign`: for outcomes on a coarse grid where most pairs tie (TC Time, 0.05 s steps):
   theta = P(d > 0 | d != 0) - P(d < 0 | d != 0) = 2 pi - 1 over the k units that differ, with
   Clopper-Pearson's exact interval of pi mapped to 2 pi - 1.
@@ -80,25 +82,27 @@ def trimmed_stats(d: np.ndarray, g: float = TRIM) -> tuple[np.ndarray, np.ndarra
 
 @dataclass(frozen=True)
 class Trimmed:
-    """The 20 % trimmed mean with its symmetric bootstrap-t null (sorted |T*|)."""
+    """The 20 % trimmed mean with its bootstrap distribution (sorted trimmed means of B
+    resamples of the units)."""
 
     effect: float
-    se: float
     n: int
-    null: np.ndarray
+    boot: np.ndarray
     estimand: str = "trimmed_mean_20"
 
     @property
     def p_floor(self) -> float:
-        return 1.0 / (self.null.size + 1)
+        return 2.0 / (self.boot.size + 1)
 
     def interval(self, a: float) -> tuple[float, float]:
+        """The percentile interval [theta*_(j), theta*_(k)], j = floor(a/2 (B + 1)),
+        k = ceil((1 - a/2)(B + 1)) (clipped to 1..B), widened to hold the estimate."""
         if self.n < 2:
             return float("nan"), float("nan")
-        B = self.null.size
-        j = min(B, max(1, math.ceil((1 - a) * (B + 1))))
-        half = float(self.null[j - 1]) * self.se
-        return self.effect - half, self.effect + half
+        B = self.boot.size
+        j = min(B, max(1, math.floor(a / 2 * (B + 1))))
+        k = min(B, max(1, math.ceil((1 - a / 2) * (B + 1))))
+        return min(float(self.boot[j - 1]), self.effect), max(float(self.boot[k - 1]), self.effect)
 
 
 def trimmed(d: np.ndarray, resamples: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEED) -> Trimmed:
@@ -107,15 +111,9 @@ def trimmed(d: np.ndarray, resamples: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEE
     d = d[np.isfinite(d)]
     n = d.size
     if n < 2:
-        return Trimmed(float(d.mean()) if n else float("nan"), float("nan"), n, np.zeros(0))
-    est, se = trimmed_stats(d)
+        return Trimmed(float(d.mean()) if n else float("nan"), n, np.zeros(0))
     idx = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
-    eb, seb = trimmed_stats(d[idx])
-    dev = np.abs(eb - est)
-    # A resample with no spread (se* = 0): no deviation is 0, any other is unbounded.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(seb > 0, dev / seb, np.where(dev > 0, np.inf, 0.0))
-    return Trimmed(float(est), float(se), n, np.sort(t))
+    return Trimmed(float(trimmed_stats(d)[0]), n, np.sort(trimmed_stats(d[idx])[0]))
 
 
 @dataclass(frozen=True)
