@@ -21,6 +21,9 @@ COMMANDS = {
     "report": "report",
     "reproduce": "reproduce",
     "identify": "identify",
+    "view": "view",
+    "samples": "samples",
+    "plot": "plot",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
@@ -28,6 +31,9 @@ SUMMARIES = {
     "report": "tables (Markdown, CSV), figures and claims from runs",
     "reproduce": "run the experiments of Tables 3-7, then the report",
     "identify": "the held load (mass, CoG, F/T bias) from a recording's static poses",
+    "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
+    "samples": "write the sample recordings, a bag and a load file into a folder",
+    "plot": "figures of runs: error vs time, trajectories, a metric against a key",
 }
 
 

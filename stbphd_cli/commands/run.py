@@ -9,11 +9,53 @@ code 2.
 from __future__ import annotations
 
 import os
+import re
 import sys
 
-from stbphd_cli.commands import config_dir, fail
-from stbphd_cli.commands import one_line as _one_line
+from stbphd_cli.commands import config_dir, fail, one_line
 from stbphd_cli.sweep import FAILED, TOTAL_ENV
+
+UNKNOWN = re.compile(r"Could not override '([^']+)'")
+
+
+def config_keys() -> list[str]:
+    """Every dotted key of the default config (and of each group's options' keys)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    if GlobalHydra.instance().is_initialized():
+        cfg = compose("config")
+    else:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            cfg = compose("config")
+    cfg = OmegaConf.to_container(cfg, resolve=False)
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            key = f"{prefix}{k}"
+            yield key
+            if isinstance(v, dict):
+                yield from walk(v, key + ".")
+
+    return sorted(set(walk(cfg, "")))
+
+
+def _one_line(e: BaseException) -> str:
+    """The exception as one line; an unknown key as what the user expects: the closest keys
+    (difflib), and how to list them all."""
+    m = UNKNOWN.search(str(e))
+    if not m:
+        return one_line(e)
+    import difflib
+
+    key = m.group(1)
+    try:
+        near = difflib.get_close_matches(key, config_keys(), n=3, cutoff=0.6)
+    except Exception:  # noqa: BLE001 -- the suggestion is a courtesy
+        near = []
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    return f"{key}: no such option{hint} (stbphd run --cfg job lists them)"
 
 
 def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
@@ -57,21 +99,14 @@ def _missing(e) -> str:
 
 
 def check_job(cfg) -> str | None:
-    """What config.validate cannot see without the code: engine=batched on a job the
-    engine cannot batch (the one line, or None). Then the run's recording, if it has one:
+    """What config.validate cannot see without the code (the one line, or None): a load
+    file, and the run's recording, if it has one:
     a bad file raises RecordingError (a ValueError) naming its problem before any output
     is written."""
     if cfg.get("load"):
         from stbphd_cli.identify import apply_load
 
         cfg = apply_load(cfg.copy())  # a bad load file raises ValueError, one line
-    if cfg.engine == "batched":
-        from stbphd_cli.engine import supports
-        from stbphd_cli.trial import resolve
-
-        why = supports(resolve(cfg))
-        if why:
-            return f"engine=batched: cannot run this job ({why}); use engine=auto"
     if cfg.source.name == "recording":
         from stbphd_cli.recordings.readers import load
         from stbphd_cli.sim.meat import mass_and_volume

@@ -16,6 +16,7 @@ from typing import List, Optional
 import numpy as np
 
 from stbphd_cli.fields import param
+from stbphd_cli.filters.compiled import ChunkInputs
 from stbphd_cli.filters.model import LinearModel
 from stbphd_cli.units import from_cm
 
@@ -40,9 +41,17 @@ class MotionParams:
         unit="m/s^2",
         doc="sigma_k of the kinematic model; null: the lift plan's peak acceleration",
     )
-    accel_std: float = param(0.01, ge=0, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q")
+    accel_std: float = param(
+        0.01, ge=0, le=100, unit="m/s^2", doc="unmodelled acceleration sigma_a in Q"
+    )
     missing_accel_std: float = param(
-        0.05, ge=0, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"
+        0.05, ge=0, le=100, unit="m/s^2", doc="sigma_miss: covariance inflation of a lost step"
+    )
+    force_uncertainty: str = param(
+        "datasheet",
+        choices=("datasheet", "none"),
+        doc="the force noise the filter is told: the F/T's noise, bias and the calibration of "
+        "F / M from the datasheet (pipeline/filtering.py), or the noise alone",
     )
 
 
@@ -79,8 +88,15 @@ class MixtureParams:
     prune_threshold: float = param(1e-5, ge=0, lt=1)
     merge_threshold: float = param(4.0, ge=0, doc="Mahalanobis distance^2 for merging")
     max_components: int = param(30, ge=1)
+    extract: str = param(
+        "max_weight",
+        choices=("threshold", "max_weight"),
+        doc="threshold: every component with w > extract_threshold is a CoG estimate (Vo & "
+        "Ma); max_weight: the heaviest component is, whatever its weight (one cut is always "
+        "held: Table 2's theta = 1; docs/method.md §5)",
+    )
     extract_threshold: float = param(
-        0.5, ge=0, lt=1, doc="a component with w > this is a CoG estimate"
+        0.5, ge=0, lt=1, doc="threshold extraction's weight; below it, birth re-acquires"
     )
 
 
@@ -160,3 +176,21 @@ def needs_birth(birth_weight: float, total: float, extract: float) -> bool:
     only re-acquires a lost track -- added while the total weight / existence / mass is
     below the extraction threshold, at the last belief."""
     return birth_weight > 0 and total < extract
+
+
+def one_step_inputs(
+    u: np.ndarray | None, Z: np.ndarray, held: np.ndarray, noise: np.ndarray
+) -> ChunkInputs:
+    """One step of one trial as a chunk kernel's inputs (a ChunkFilter's `step`): the control
+    u (3,), or None for a lost step (the held control `held` fills the unread row, and the
+    step has no observations), the observation set Z (M, 3), noise (1, 2) = [q, q_miss]."""
+    Z = np.ascontiguousarray(np.asarray(Z, dtype=float).reshape(-1, 3))
+    have = u is not None
+    return ChunkInputs(
+        (u if have else held).reshape(1, 1, 3),
+        np.array([[have]]),
+        Z,
+        np.array([[0, Z.shape[0] if have else 0]], dtype=np.int64),
+        noise,
+        np.zeros(1, dtype=np.uint64),
+    )
