@@ -280,7 +280,8 @@ def test_run_dir_that_is_a_file_is_refused(capsys, tmp_path):
         (["export", "nope", "--out", "x.csv"], "nope"),
         (["report", "nope"], "nope: no such directory"),
         (["frobnicate"], "unknown command 'frobnicate'"),
-        (["reproduce", "--budget-min", "-1"], "--budget-min=-1.0: must be > 0"),
+        (["reproduce", "--jobs", "0"], "--jobs=0: must be an integer >= 1"),
+        (["reproduce", "--budget-min", "5"], "--budget-min: unknown option"),
     ],
 )
 def test_other_commands_refuse(capsys, tmp_path, argv, needle):

@@ -41,6 +41,9 @@ def main(argv: list[str]) -> int:
     )
     ap.add_argument("--jobs", type=int, default=2, help="parallel jobs with the joblib launcher")
     args, extra = ap.parse_known_args(argv)
+    flags = [a for a in extra if a.startswith("-")]
+    if flags:  # Hydra overrides never start with '-': a mistyped or retired option
+        return fail(f"{flags[0]}: unknown option; allowed: --quick, --plan, --trials N, --jobs N")
     for name, v in (("--trials", args.trials or 2), ("--jobs", args.jobs)):
         if not v > 0 or (name == "--trials" and v < 2):
             return fail(f"{name}={v}: must be an integer >= {2 if name == '--trials' else 1}")

@@ -72,7 +72,7 @@ def claims_section(df: pd.DataFrame, design: Design) -> tuple[pd.DataFrame, list
         return frame, lines + ["No runs of the design's experiments: no claim to decide.", ""], []
     lines += [
         f"{tally(frame)}. Runs: {design_label(df, design)}. Each claim is decided on its own "
-        "estimand's interval (20 % trimmed mean with the symmetric bootstrap-t; TC Time: the "
+        "estimand's interval (20 % trimmed mean with its percentile bootstrap; TC Time: the "
         "sign share with Clopper-Pearson), Bonferroni-adjusted within its family (level "
         f"1 - {design.alpha}/m): supported or contradicted when the interval lies beyond the "
         "smallest effect of interest, equivalent when inside it (docs/metrics.md).",

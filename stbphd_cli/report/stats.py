@@ -17,7 +17,7 @@ or slope, a log ratio of run times. Two estimands:
   differences (a few trials where one filter loses the target), where the mean's t and
   percentile intervals under-cover; the bootstrap-t of the trimmed mean covers too but its
   width is unstable at small n (resamples with almost no spread), the Tukey-McLaughlin t
-  interval under-covers skewed differences (measured: scripts/calibrate_claims.py).
+  interval under-covers skewed differences (measured; docs/metrics.md).
 - `sign`: for outcomes on a coarse grid where most pairs tie (TC Time, 0.05 s steps):
   theta = P(d > 0 | d != 0) - P(d < 0 | d != 0) = 2 pi - 1 over the k units that differ, with
   Clopper-Pearson's exact interval of pi mapped to 2 pi - 1.
