@@ -158,13 +158,12 @@ def test_report_tables_from_synthetic_runs(tmp_path, caplog):
     assert "n/a: no runs for this row" in md
     assert "percent of the OSPA cut-off" in md  # the footnote on our normalisation
     claims = pd.read_csv(tmp_path / "report" / "claims.csv")
-    opt = claims[claims["claim"].str.contains("γ = 0.7")]
-    # Paired over the trials both have (2 against the re-run of gamma = 0, 3 against
-    # gamma = 1): undecided, with the N that would decide.
-    assert set(opt["verdict"]) == {"undecided"} and sorted(set(opt["n"])) == [2, 3]
-    assert (opt["n_to_decide"] > opt["n"]).all()
+    opt = claims[claims["claim"].str.contains("interior optimum")]
+    # One intersection-union claim, on the trials all three gammas have (2: the re-run of
+    # gamma = 0 has two): undecided at that N.
+    assert opt["verdict"].tolist() == ["undecided"] and opt["n"].tolist() == [2]
     report = (tmp_path / "report" / "report.md").read_text()
-    assert "undecided at N = 2" in report
+    assert "**undecided**" in report and "N = 2" in report
     assert all(p.exists() for p in written)
 
 
@@ -208,7 +207,7 @@ def test_reproduce_end_to_end(tmp_path):
         f"world={w}, {s} setting" for w in ("ideal", "paper") for s in ("paper", "fair")
     }
     t4 = t4[t4["setting"] == "world=paper, paper setting"].set_index("row")
-    assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct"])
+    assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct_mean"])
     paper_figs = [p for p in out.glob("fig_*.png") if not p.name.startswith("fig_sweep_")]
     assert len(paper_figs) == 1 + 4 + 1 + 1 + 2  # error, 2 x 2 trajectories, gamma, grid, 2 posture
     assert {p.with_suffix(".pdf") for p in paper_figs} <= set(out.glob("*.pdf"))
