@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (camera_centroid=true); docs/method.md §4a.
-knob: camera_centroid=true
+# experiment=mismatch: the camera sees the geometric centroid, not the CoG; docs/method.md §4a.
+knob: camera_sees=centroid
 world:
-  camera_centroid: true
+  camera_sees: centroid

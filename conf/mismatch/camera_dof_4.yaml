@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (camera_dof=4); docs/method.md §4a.
+# experiment=mismatch: Student-t camera errors with 4 degrees of freedom; docs/method.md §4a.
 knob: camera_dof=4
 world:
   camera_dof: 4.0

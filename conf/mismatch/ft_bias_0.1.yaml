@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (force_bias_std=0.1); docs/method.md §4a.
+# experiment=mismatch: a residual F/T bias of std 0.1 N; docs/method.md §4a.
 knob: force_bias_std=0.1
 sensor:
   force_bias_std: 0.1

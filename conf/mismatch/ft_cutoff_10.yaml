@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (ft_cutoff_hz=10); docs/method.md §4a.
+# experiment=mismatch: the F/T's internal low-pass at 10 Hz; docs/method.md §4a.
 knob: ft_cutoff_hz=10
 world:
   ft_cutoff_hz: 10.0

@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (ft_drift_n_sqrt_s=0.2); docs/method.md §4a.
+# experiment=mismatch: an F/T bias random walk of 0.2 N/sqrt(s); docs/method.md §4a.
 knob: ft_drift_n_sqrt_s=0.2
 world:
   ft_drift_n_sqrt_s: 0.2

@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (ft_gain_error=0.005); docs/method.md §4a.
+# experiment=mismatch: a per-axis F/T gain error of std 0.5 %; docs/method.md §4a.
 knob: ft_gain_error=0.005
 world:
   ft_gain_error: 0.005

@@ -1,5 +1,6 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (ft_latency_steps=4); docs/method.md §4a.
-knob: ft_latency_steps=4
+# experiment=mismatch: a 4 ms F/T latency on its 500 Hz stream; docs/method.md §4a.
+knob: ft_latency_ms=4
 world:
-  ft_latency_steps: 4
+  ft_rate_hz: 500
+  ft_latency_ms: 4.0

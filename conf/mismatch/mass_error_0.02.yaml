@@ -1,5 +1,6 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (mass_error=0.02); docs/method.md §4a.
-knob: mass_error=0.02
+# experiment=mismatch: the mass from a checkweigher with a 2 % error; docs/method.md §4a.
+knob: mass_source=scale+mass_error=0.02
 world:
+  mass_source: scale
   mass_error: 0.02

@@ -1,3 +1,3 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (none); docs/method.md §4a.
+# experiment=mismatch: no knob: the ideal world itself; docs/method.md §4a.
 knob: none

@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=mismatch: one world knob on the ideal world (occlusion_closing_s=2); docs/method.md §4a.
+# experiment=mismatch: the claws occlude the cut (p_D halved) for the first 2 s; docs/method.md §4a.
 knob: occlusion_closing_s=2
 world:
   occlusion_closing_s: 2.0

@@ -1,5 +1,0 @@
-# @package _global_
-# experiment=mismatch: one world knob on the ideal world (camera_latency_steps=4); docs/method.md §4a.
-knob: camera_latency_steps=4
-world:
-  camera_latency_steps: 4

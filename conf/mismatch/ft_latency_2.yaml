@@ -1,5 +1,0 @@
-# @package _global_
-# experiment=mismatch: one world knob on the ideal world (ft_latency_steps=2); docs/method.md §4a.
-knob: ft_latency_steps=2
-world:
-  ft_latency_steps: 2
