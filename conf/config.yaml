@@ -29,7 +29,8 @@ T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials
 chunk: 1024       # trials a chunk (any chunk gives the same numbers; bounds the memory)
-force: false      # multirun: re-run jobs whose outputs are already complete
+force: false      # re-run complete jobs; replace a run directory written by another config
+time_limit_h: 24  # a job estimated (preflight.py) to take longer is refused; raise it to run
 fail_fast: false  # multirun: stop at the first failed job (default: run the rest, report it)
 
 gripper:
@@ -49,10 +50,10 @@ metrics:
   atcd_window: 10   # steps (0.5 s at tau = 0.05 s)
 
 hydra:
-  run:
-    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  run:   # the suffix: 6 random hex digits, so that runs started in the same second never share
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}-${stbphd.unique:}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-${stbphd.unique:}
     subdir: ${hydra.job.num}
   job:
     chdir: false

@@ -10,6 +10,7 @@ its typed Params at the edge (trial.py), so the stages never see a DictConfig.
 from __future__ import annotations
 
 import math
+import secrets
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -29,6 +30,7 @@ from stbphd_cli.sim.meat import MeatParams
 from stbphd_cli.sim.sensors import SensorParams
 from stbphd_cli.sim.world import WorldParams
 
+MAX_SEED = 2**63 - 1  # the summary's seed column is int64 (draws.key takes < 2^64)
 AUTO = "auto"  # mass=auto: the filters are not told the mass (trial.online_mass)
 
 
@@ -43,6 +45,16 @@ def cut_mass(shorthand: Any, preset: Any = None) -> Any:
 
 
 OmegaConf.register_new_resolver("cut_mass", cut_mass, replace=True)
+
+
+def unique() -> str:
+    """6 random hex digits, the same within one composed config (cached): the default run
+    and sweep directories end in it, so two runs or sweeps started in the same second
+    (on one host or on a cluster's shared disk) never share a directory."""
+    return secrets.token_hex(3)
+
+
+OmegaConf.register_new_resolver("stbphd.unique", unique, use_cache=True, replace=True)
 
 
 @dataclass
@@ -83,21 +95,45 @@ class RunSchema:
         doc="the held load: its mass_kg sets the cut's mass; a recording's F/T bias is removed",
     )
     gamma: float = param(0.7, ge=0, le=1, doc="STB-PHD error-compensation weight")
-    seed: int = param(0, ge=0, doc="the run's seed; trial t draws from SeedSequence([seed, t])")
+    seed: int = param(
+        0,
+        ge=0,
+        le=MAX_SEED,
+        allowed="an integer in [0, 2^63 - 1]",
+        doc="the run's seed: the key of every draw (draws.py takes 64 bits; the summary's seed "
+        "column is int64, so 2^63 - 1 at most)",
+    )
     trials: int = param(
         20, ge=1, le=2**32, allowed="an integer in [1, 2^32]", doc="trials 0 .. trials-1"
     )
-    T: float = param(5.0, gt=0, unit="s", doc="tracking duration (T / tau steps: 2 .. MAX_STEPS)")
-    tau: float = param(0.05, gt=0, unit="s", doc="sampling period")
+    T: float = param(
+        5.0, gt=0, le=3600, unit="s", doc="tracking duration (T / tau steps: 2 .. MAX_STEPS)"
+    )
+    tau: float = param(
+        0.05,
+        ge=1e-4,
+        le=1,
+        unit="s",
+        doc="sampling period (an F/T sensor or a camera streams at 1 Hz to 10 kHz)",
+    )
     progress: bool = True
     tag: Optional[str] = None  # the paper table a run belongs to (experiment configs set it)
     knob: Optional[str] = None  # the world knob a run varies, "name=value" (conf/mismatch/)
     chunk: int = param(
         1024, ge=1, le=65536, doc="trials a chunk (the same numbers for any chunk; memory)"
     )
-    force: bool = False  # re-run sweep jobs that are already complete
+    force: bool = False  # re-run complete jobs; replace a run directory of another config
+    time_limit_h: float = param(
+        24.0,
+        gt=0,
+        le=10000,
+        unit="h",
+        doc="a job the preflight estimates longer than this is refused (preflight.py)",
+    )
     fail_fast: bool = False  # stop a sweep at its first failed job
-    repeat: int = param(0, ge=0, doc="an independent re-run of the same job (timing experiments)")
+    repeat: int = param(
+        0, ge=0, le=10000, doc="an independent re-run of the same job (timing experiments)"
+    )
 
 
 # Sections whose schema is a plugin's Params (looked up by the section's `name`).
@@ -136,45 +172,18 @@ def _fmt(v: Any) -> str:
 
 
 MAX_STEPS = 1_000_000  # steps of tau a trial may have (T / tau)
-MEMORY_SHARE = 0.8  # of the machine's available memory a run may plan to use
+# Windows counted in steps: each must fit in the trial's T / tau steps (a longer one never
+# fills, and its metric or covariance is silently NaN or never used).
+WINDOWS = (("metrics", "atcd_window"), ("filter", "window"))
 
 
 def steps_of(cfg: DictConfig) -> int:
     return int(round(float(cfg.T) / float(cfg.tau)))
 
 
-def memory_estimate(cfg: DictConfig) -> tuple[float, str]:
-    """Bytes a run will hold at once, and what it is made of: a chunk of trials' steps
-    (the engine's arrays ~1.5 kB a trial-step, plus 100 B per clutter point), the summary
-    rows (~1 kB a trial), the particles of a particle filter, and a mesh's factorisation
-    (~20 kB a node, a generous bound for a sparse Cholesky of 3 dof a node)."""
-    n, trials = steps_of(cfg), int(cfg.trials)
-    B = min(trials, int(cfg.chunk))
-    clutter = float(cfg.sensor.clutter_rate)
-    parts = {
-        "steps": B * n * (1500.0 + 100.0 * clutter),
-        "summary": trials * 1000.0,
-        "particles": float(cfg.filter.get("particles", 0)) * 6 * 8 * 8 * max(1.0, clutter),
-        "mesh": 20e3 * float(cfg.dynamics.get("nodes", 0)) ** 3,
-    }
-    what = f"{B} trials at a time x {n} steps, clutter {clutter:g}"
-    return sum(parts.values()), what
-
-
-def available_memory() -> float:
-    """MemAvailable of /proc/meminfo (bytes); inf where unknown."""
-    try:
-        for line in open("/proc/meminfo"):
-            if line.startswith("MemAvailable:"):
-                return float(line.split()[1]) * 1024.0
-    except OSError:
-        pass
-    return float("inf")
-
-
 def derived_checks(cfg: DictConfig) -> list[str]:
-    """What no single field says: tau < T, 2 <= T / tau <= MAX_STEPS, and the run's memory
-    estimate within MEMORY_SHARE of the machine's available memory."""
+    """What no single field says: tau < T, 2 <= T / tau <= MAX_STEPS, and every window in
+    steps (WINDOWS) at most the trial's steps. The run's time and memory: preflight.py."""
     T, tau = float(cfg.T), float(cfg.tau)
     if not tau < T:
         return [f"tau={tau}: must be < T={T}"]
@@ -183,15 +192,15 @@ def derived_checks(cfg: DictConfig) -> list[str]:
         return [f"T={T}: must give at least 2 steps of tau={tau} (T / tau = {T / tau:.3g})"]
     if n > MAX_STEPS:
         return [f"T={T}: gives {n:,} steps of tau={tau}; at most {MAX_STEPS:,} (lower T)"]
-    need, what = memory_estimate(cfg)
-    have = available_memory()
-    if need > MEMORY_SHARE * have:
-        return [
-            f"trials={cfg.trials}: the run would hold about {need / 2**30:.1f} GiB ({what}); "
-            f"this machine has {have / 2**30:.1f} GiB available (a run may plan "
-            f"{MEMORY_SHARE:.0%}): lower chunk, T, the clutter rate or the particles"
-        ]
-    return []
+    errors = []
+    for section, name in WINDOWS:
+        w = cfg[section].get(name)
+        if _number(w) and w > n:
+            errors.append(
+                f"{section}.{name}={w}: must be at most the trial's {n} steps (T / tau = "
+                f"{T:g} / {tau:g}): a window longer than the trial never fills"
+            )
+    return errors
 
 
 def validate(cfg: DictConfig) -> list[str]:

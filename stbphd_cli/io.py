@@ -20,6 +20,13 @@ if TYPE_CHECKING:  # pandas and pyarrow load lazily: `stbphd --help` should not 
     import pandas as pd
 
 
+def named(e: OSError, path: Path) -> OSError:
+    """The error with the file it was writing named (pyarrow's OSErrors carry no name)."""
+    if e.filename is not None or e.errno is None:
+        return e
+    return OSError(e.errno, os.strerror(e.errno), str(path))
+
+
 def atomic_write(path: Path, write: Callable[[str], None]) -> Path:
     """Call write(tmp) on a temporary file beside `path`, then rename it to `path`; the
     temporary file is removed if write fails. Returns path."""
@@ -31,6 +38,9 @@ def atomic_write(path: Path, write: Callable[[str], None]) -> Path:
         write(tmp)
         os.chmod(tmp, 0o666 & ~UMASK)  # mkstemp makes it 0600; the file gets the usual mode
         os.replace(tmp, path)
+    except OSError as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise named(e, path) from e
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -82,6 +92,12 @@ class ParquetChunks:
         self.schema = None
 
     def write(self, df: pd.DataFrame) -> None:
+        try:
+            self._write(df)
+        except OSError as e:
+            raise named(e, self.path) from e
+
+    def _write(self, df: pd.DataFrame) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -99,15 +115,22 @@ class ParquetChunks:
     def close(self) -> Path:
         if self.writer is None:
             raise ValueError(f"{self.path}: no rows written")
-        self.writer.close()
-        os.chmod(self.tmp, 0o666 & ~UMASK)
-        os.replace(self.tmp, self.path)
+        try:
+            self.writer.close()
+            os.chmod(self.tmp, 0o666 & ~UMASK)
+            os.replace(self.tmp, self.path)
+        except OSError as e:
+            raise named(e, self.path) from e
         return self.path
 
     def abort(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-        Path(self.tmp).unlink(missing_ok=True)
+        try:
+            if self.writer is not None:
+                self.writer.close()  # may fail again (a full disk): the file goes anyway
+        except OSError:
+            pass
+        finally:
+            Path(self.tmp).unlink(missing_ok=True)
 
     def __enter__(self) -> "ParquetChunks":
         return self

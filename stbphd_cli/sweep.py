@@ -25,7 +25,7 @@ log = logging.getLogger("stbphd")
 STATUS = ".stbphd_status"
 OUTPUTS = ("trials.parquet", "summary.parquet")
 # Keys that change how a job runs or reports, not what it computes.
-NOT_HASHED = ("progress", "force", "fail_fast", "chunk")
+NOT_HASHED = ("progress", "force", "fail_fast", "chunk", "time_limit_h")
 TOTAL_ENV = "STBPHD_SWEEP_TOTAL"
 FAILED: list[str] = []  # filled in the launching process by SweepReport
 

@@ -88,7 +88,7 @@ def test_same_command_gives_identical_data(tmp_path):
         ),
         ("meat.nu=0.5", "meat.nu=0.5: must be in (0, 0.5)"),
         ("loss=abc", "loss=abc"),
-        ("seed=-1", "seed=-1: must be >= 0"),
+        ("seed=-1", "seed=-1: must be an integer in [0, 2^63 - 1]"),
         ("engine=fast", "engine: no such option"),
         ("chunk=0", "chunk=0: must be >= 1"),
     ],

@@ -76,6 +76,9 @@ TOP = {
     "stbphd_cli.crosscheck",
     "stbphd_cli.plugins",
     "stbphd_cli.reproduce",
+    "stbphd_cli.preflight",  # a run's cost and limits, before it starts
+    "stbphd_cli.guard",  # what the command line and the composed config may not do
+    "stbphd_cli.rundir",  # what a run may do to its directory
 }
 
 

@@ -89,6 +89,41 @@ def added_keys(overrides: list[str]) -> str | None:
     return None
 
 
+def refused_overrides(overrides: list[str]) -> str | None:
+    """What the command line may not do, before Hydra sees it: keys added with +, code
+    named by an override (guard.py), a launcher whose extra is not installed."""
+    from stbphd_cli import guard
+
+    return added_keys(overrides) or guard.overrides(overrides) or guard.launcher_extra(overrides)
+
+
+def job_costs(cfgs: list) -> str | None:
+    """The preflight of the jobs' time and memory (preflight.py): the refusal, or None;
+    the estimate of a long run is said on stderr."""
+    from stbphd_cli import preflight as costs
+
+    problem, note = costs.check(cfgs)
+    if note:
+        print(note, file=sys.stderr, flush=True)
+    return problem
+
+
+def sweep_dir_problem(hydra_cfg, cfgs: list) -> str | None:
+    """A sweep directory that cannot be one, or that holds another sweep's jobs (unless
+    force=true); and a composed config that names code (guard.composed)."""
+    from omegaconf import OmegaConf
+
+    from stbphd_cli import guard, rundir
+
+    d = hydra_cfg.hydra.sweep.dir
+    problem = guard.composed(hydra_cfg) or rundir.unusable("hydra.sweep.dir", d)
+    if problem or any(c.force for c in cfgs):
+        return problem
+    subdir = OmegaConf.to_container(hydra_cfg.hydra.sweep, resolve=False).get("subdir")
+    hashes = [rundir.task_hash(c) for c in cfgs]
+    return rundir.foreign_jobs(d, hashes, numbered=subdir == "${hydra.job.num}")
+
+
 def _missing(e) -> str:
     """A MissingConfigException as one line: the unknown option and the available ones."""
     group = os.path.dirname(e.missing_cfg_file or "")
@@ -129,13 +164,14 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
 
     from stbphd_cli.config import validate
 
-    problem = added_keys(overrides)
+    problem = refused_overrides(overrides)
     if problem:
         return problem
     try:
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
             jobs = job_overrides(overrides, multirun)
             os.environ[TOTAL_ENV] = str(len(jobs))
+            cfgs = []
             for job in jobs:
                 try:
                     cfg = compose("config", overrides=job)
@@ -148,9 +184,52 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                 problem = check_job(cfg)
                 if problem:
                     return problem + where
+                cfgs.append(cfg)
+            hydra_cfg = compose("config", overrides=jobs[0], return_hydra_config=True)
+            return job_costs(cfgs) or sweep_dir_problem(hydra_cfg, cfgs)
+    except MissingConfigException as e:
+        return _missing(e)
     except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
         return _one_line(e)
-    return None
+
+
+def run_dir_problem(cfg, problem: str | None) -> tuple[str | None, str | None]:
+    """After validation (its `problem`, if any): code in the composed config, the job's
+    cost, and its run directory (rundir.single). (a refusal, a note)."""
+    from stbphd_cli import guard, rundir
+
+    problem = problem or guard.composed(cfg) or job_costs([cfg])
+    return (problem, None) if problem else rundir.single(cfg)
+
+
+def run_removing(go, created) -> int:
+    """Hydra's run_and_report(go), removing what the run created if it fails; a write that
+    fails for lack of space or permission is one line (exit 1), not a traceback. A log line
+    that cannot be written (a full disk) is dropped, not printed as a traceback."""
+    import logging
+
+    from hydra._internal.utils import run_and_report
+
+    from stbphd_cli.rundir import write_failure
+
+    failed: list[str] = []
+
+    def guarded() -> None:
+        try:
+            go()
+        except BaseException as e:
+            created.remove()
+            line = write_failure(e)
+            if line is None:
+                raise
+            failed.append(line)
+
+    logging.raiseExceptions = False
+    run_and_report(guarded)
+    if failed:
+        print(f"stbphd: error: {failed[0]}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run_once(overrides: list[str]) -> int:
@@ -160,9 +239,8 @@ def run_once(overrides: list[str]) -> int:
     the mode, then to run)."""
     from hydra import initialize_config_dir
     from hydra._internal.callbacks import Callbacks
-    from hydra._internal.utils import run_and_report
     from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.utils import run_job
+    from hydra.core.utils import JobStatus, run_job
     from hydra.errors import HydraException, MissingConfigException
     from hydra.types import HydraContext, RunMode
     from omegaconf.errors import OmegaConfBaseException
@@ -170,8 +248,9 @@ def run_once(overrides: list[str]) -> int:
     from stbphd_cli.config import validate
     from stbphd_cli.lock import Busy, DirLock, Unusable
     from stbphd_cli.run import task
+    from stbphd_cli.rundir import Created
 
-    problem = added_keys(overrides)
+    problem = refused_overrides(overrides)
     if problem:
         return fail(problem)
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
@@ -184,19 +263,25 @@ def run_once(overrides: list[str]) -> int:
                 with_log_configuration=True,
             )
             problem = "; ".join(validate(cfg)) or check_job(cfg)
+            problem, note = run_dir_problem(cfg, problem)
         except MissingConfigException as e:
-            problem = _missing(e)
+            problem, note = _missing(e), None
         except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
-            problem = _one_line(e)
+            problem, note = _one_line(e), None
         if problem:
             return fail(problem)
+        if note:  # this config's run is complete there: nothing to do
+            print(note, file=sys.stderr)
+            return 0
         os.environ[TOTAL_ENV] = "1"
         callbacks = Callbacks(cfg)
         FAILED.clear()
+        created = Created(cfg.hydra.run.dir)  # what to remove if the run fails
         lock = DirLock(cfg.hydra.run.dir)
         try:  # before Hydra writes .hydra/ into it
             lock.acquire()
         except (Busy, Unusable) as e:
+            created.remove()
             return fail(str(e))
 
         def go() -> None:
@@ -209,22 +294,26 @@ def run_once(overrides: list[str]) -> int:
                 job_subdir_key=None,
             )
             callbacks.on_run_end(config=cfg, config_name="config", job_return=ret)
-            _ = ret.return_value  # re-raises the job's exception
+            if ret.status == JobStatus.FAILED:  # (ret.return_value would print a line)
+                raise ret._return_value
 
         try:
-            run_and_report(go)
+            return run_removing(go, created)
         finally:
             lock.release()
-    return 0
 
 
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
 
+    from stbphd_cli import guard
     from stbphd_cli.config import register_configs
     from stbphd_cli.run import task
 
+    problem = guard.flags(argv)
+    if problem:
+        return fail(problem)
     register_configs()
     try:
         args = get_args_parser().parse_args(argv)

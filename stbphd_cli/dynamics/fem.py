@@ -66,16 +66,18 @@ class FemParams:
     )
     element_size_cm: Optional[float] = param(
         None,
-        gt=0,
+        ge=0.5,
+        le=50,
         nullable=True,
         unit="cm",
-        doc="fixed voxel size instead: element count grows with volume",
+        doc="fixed voxel size instead: element count grows with volume (0.5 cm: ~40 nodes a "
+        "side of a 20 cm cut)",
     )
-    claw_radius_cm: float = param(3.0, gt=0, unit="cm")
+    claw_radius_cm: float = param(3.0, gt=0, le=50, unit="cm")
     claw_stiffness_n_m: float = param(
-        2.0e4, gt=0, unit="N/m", doc="per claw, spread over its footprint"
+        2.0e4, gt=0, le=1e9, unit="N/m", doc="per claw, spread over its footprint"
     )
-    damping_ratio: float = param(0.7, ge=0, doc="of the claw-support mode, via C = beta K")
+    damping_ratio: float = param(0.7, ge=0, le=100, doc="of the claw-support mode, via C = beta K")
     gravity: bool = True
     cache_dir: Optional[str] = (
         "outputs/cache"  # assembled stiffness, reused across trials; null: off
@@ -91,7 +93,7 @@ class FemParams:
         "factorisation of K + K_c per trial; false: at the nominal angles in every trial, "
         "K + K_c factorised once per job (docs/method.md §9)",
     )
-    modes: int = param(10, ge=1, doc="fixed-claw modes kept in the reduced model")
+    modes: int = param(10, ge=1, le=500, doc="fixed-claw modes kept in the reduced model")
     basis: str = param(
         "ritz",
         choices=("ritz", "eigen"),

@@ -37,6 +37,7 @@ class MotionParams:
     kinematic_accel_std: Optional[float] = param(
         None,
         gt=0,
+        le=100,
         nullable=True,
         unit="m/s^2",
         doc="sigma_k of the kinematic model; null: the lift plan's peak acceleration",
@@ -57,37 +58,49 @@ class MotionParams:
 
 @dataclass
 class PriorParams:
-    init_pos_std_cm: float = param(0.5, gt=0, unit="cm", doc="prior std of the CoG at grasp")
-    init_vel_std_cm_s: float = param(0.5, gt=0, unit="cm/s", doc="prior std of its velocity")
+    # a prior wider than the workspace (1 m, 10 m/s) says nothing a narrower one does not
+    init_pos_std_cm: float = param(
+        0.5, gt=0, le=100, unit="cm", doc="prior std of the CoG at grasp"
+    )
+    init_vel_std_cm_s: float = param(
+        0.5, gt=0, le=1000, unit="cm/s", doc="prior std of its velocity"
+    )
 
 
 @dataclass
 class DetectionParams:
     p_survival: float = param(1.0, gt=0, le=1)
     p_detect: float = param(0.98, gt=0, le=1)
-    clutter_rate: float = param(0.0, ge=0, doc="mean false observations per step")
+    clutter_rate: float = param(
+        0.0, ge=0, le=100, doc="mean false observations per step (as sensor.clutter_rate)"
+    )
     workspace_cm: List[float] = param(
         [0.0, 50.0, 0.0, 50.0, 0.0, 50.0],
         length=6,
+        ge=-1000,
+        le=1000,
         unit="cm",
         rule=lambda v: all(v[2 * i] < v[2 * i + 1] for i in range(3)),
-        allowed="[x0, x1, y0, y1, z0, z1] with x0 < x1 etc.",
+        allowed="[x0, x1, y0, y1, z0, z1] in [-1000, 1000] cm with x0 < x1 etc.",
         doc="clutter region (from sensor)",
     )
 
 
 @dataclass
 class BirthParams:
-    birth_weight: float = param(1e-3, ge=0, doc="re-acquisition birth weight; 0 disables birth")
-    birth_pos_std_cm: float = param(5.0, gt=0, unit="cm")
-    birth_vel_std_cm_s: float = param(5.0, gt=0, unit="cm/s")
+    birth_weight: float = param(
+        1e-3, ge=0, le=1, doc="re-acquisition birth weight; 0 disables birth"
+    )
+    birth_pos_std_cm: float = param(5.0, gt=0, le=100, unit="cm")
+    birth_vel_std_cm_s: float = param(5.0, gt=0, le=1000, unit="cm/s")
 
 
 @dataclass
 class MixtureParams:
     prune_threshold: float = param(1e-5, ge=0, lt=1)
-    merge_threshold: float = param(4.0, ge=0, doc="Mahalanobis distance^2 for merging")
-    max_components: int = param(30, ge=1)
+    merge_threshold: float = param(4.0, ge=0, le=1e4, doc="Mahalanobis distance^2 for merging")
+    # the chunk's mixture arrays hold chunk x max_components x 42 floats
+    max_components: int = param(30, ge=1, le=1000)
     extract: str = param(
         "max_weight",
         choices=("threshold", "max_weight"),

@@ -51,8 +51,8 @@ class UkfParams(KfParams):
     name: str = "ukf"
     family: str = "Unscented Kalman filter (filterpy sigma points) with force control input"
     alpha: float = param(1e-3, gt=0, le=1)
-    beta: float = param(2.0, ge=0)
-    kappa: float = param(0.0)
+    beta: float = param(2.0, ge=0, le=10, doc="2: optimal for a Gaussian (Wan & van der Merwe)")
+    kappa: float = param(0.0, gt=-6, le=100, doc="n + kappa > 0 for the n = 6 state")
 
 
 @dataclass(frozen=True)

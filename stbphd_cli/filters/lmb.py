@@ -73,9 +73,11 @@ from stbphd_cli.registry import FILTERS
 class LmbParams(RfsParams):
     name: str = "lmb"
     family: str = "Labeled multi-Bernoulli (Reuter et al. 2014), GM tracks (MGSTM-LMB family)"
-    noise_scales: List[float] = param([1.0], gt=0, min_length=1, allowed="a list of scales > 0")
+    noise_scales: List[float] = param(
+        [1.0], gt=0, le=1000, min_length=1, allowed="a list of scales in (0, 1000]"
+    )
     noise_weights: List[float] = param(
-        [1.0], gt=0, min_length=1, allowed="a list of weights > 0, one per scale"
+        [1.0], gt=0, le=1000, min_length=1, allowed="a list of weights in (0, 1000], one per scale"
     )
     track_prune: float = track_prune_field()
     gate_prob: float = gate_field(0.9999)

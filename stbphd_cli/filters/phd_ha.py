@@ -44,7 +44,7 @@ class PhdHaParams(RfsParams):
     name: str = "phd_ha"
     family: str = "Adaptive GM-PHD, Sage-Husa observation-noise estimation (PHD-HA family)"
     forgetting: float = param(0.97, gt=0, lt=1, doc="b")
-    r_floor_cm2: float = param(0.01, gt=0, unit="cm^2")
+    r_floor_cm2: float = param(0.01, gt=0, le=1e4, unit="cm^2")
     gate_prob: float = gate_field(0.999)
 
 

@@ -72,10 +72,17 @@ class StbPhdParams(RfsParams):
     name: str = "stb_phd"
     family: str = "STB-PHD (Li et al. 2025): GM-PHD + physics reference + KL-triggered compensation"
     gamma: float = param(0.7, ge=0, le=1, doc="error-compensation weight (Table 2)")
-    kl_threshold: float = param(6.0, ge=0, unit="nats", doc="delta_th")
-    window: int = param(10, ge=2, doc="steps of (estimate, reference) pairs in Cov(G_pre, G_ref)")
+    kl_threshold: float = param(6.0, ge=0, le=1e4, unit="nats", doc="delta_th")
+    window: int = param(
+        10,
+        ge=2,
+        le=1_000_000,
+        doc="steps of (estimate, reference) pairs in Cov(G_pre, G_ref) (at most T / tau)",
+    )
     reference: str = param("dead_reckoning", choices=REFERENCES)
-    cov_floor_cm2: float = param(1e-3, gt=0, unit="cm^2", doc="eps: keeps R_t positive definite")
+    cov_floor_cm2: float = param(
+        1e-3, gt=0, le=1e4, unit="cm^2", doc="eps: keeps R_t positive definite"
+    )
     reference_init: str = param(
         "prior",
         choices=REFERENCE_INITS,

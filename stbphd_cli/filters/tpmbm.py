@@ -78,11 +78,13 @@ from stbphd_cli.registry import FILTERS
 class TpmbmParams(RfsParams):
     name: str = "tpmbm"
     family: str = "Trajectory PMBM (Garcia-Fernandez et al. 2020), L-scan window"
-    window: int = param(5, ge=1, doc="trajectory states kept per Bernoulli (L-scan)")
-    max_hypotheses: int = param(10, ge=1)
+    # a Bernoulli's covariance is (6 window)^2: window and the capacities bound the state
+    window: int = param(5, ge=1, le=50, doc="trajectory states kept per Bernoulli (L-scan)")
+    max_hypotheses: int = param(10, ge=1, le=1000)
     max_bernoullis: int = param(
         16,
         ge=1,
+        le=1000,
         doc="distinct Bernoullis held over all global hypotheses (module docstring: what "
         "happens at capacity)",
     )

@@ -65,7 +65,7 @@ class RecordingParams:
         doc="+1: columns are the force on the cut; -1: raw sensor reading",
     )
     sensor_rotation_rpy_deg: List[float] = param(
-        [0.0, 0.0, 0.0], length=3, allowed="3 angles", unit="deg"
+        [0.0, 0.0, 0.0], length=3, ge=-360, le=360, allowed="3 angles in [-360, 360]", unit="deg"
     )
     wrench_frame: str = param(
         "sensor",
@@ -74,28 +74,57 @@ class RecordingParams:
         "the world's",
     )
     force_bias_n: List[float] = param(
-        [0.0, 0.0, 0.0], length=3, allowed="3 values", unit="N", doc="sensor-frame bias removed"
+        [0.0, 0.0, 0.0],
+        length=3,
+        ge=-1000,
+        le=1000,
+        allowed="3 values in [-1000, 1000] N (an F/T sensor's range)",
+        unit="N",
+        doc="sensor-frame bias removed",
     )
     torque_bias_nm: List[float] = param(
-        [0.0, 0.0, 0.0], length=3, allowed="3 values", unit="N m", doc="sensor-frame bias removed"
+        [0.0, 0.0, 0.0],
+        length=3,
+        ge=-100,
+        le=100,
+        allowed="3 values in [-100, 100] N m (an F/T sensor's range)",
+        unit="N m",
+        doc="sensor-frame bias removed",
     )
     sensor_offset_cm: List[float] = param(
-        [0.0, 0.0, 0.0], length=3, allowed="3 coordinates", unit="cm", doc="from grip_*"
+        [0.0, 0.0, 0.0],
+        length=3,
+        ge=-100,
+        le=100,
+        allowed="3 coordinates in [-100, 100] cm",
+        unit="cm",
+        doc="from grip_*",
     )
-    cog_along_force_cm: float = param(0.0, unit="cm", doc="unobservable CoG offset along the force")
+    cog_along_force_cm: float = param(
+        0.0, ge=-100, le=100, unit="cm", doc="unobservable CoG offset along the force"
+    )
     tare_s: float = param(
-        0.0, ge=0, unit="s", doc="> 0: the first tare_s seconds are the unloaded gripper"
+        0.0, ge=0, le=3600, unit="s", doc="> 0: the first tare_s seconds are the unloaded gripper"
     )
     resample: bool = False  # interpolate irregular samples onto the tau grid instead of refusing
     max_gap_s: float = param(
-        10.0, gt=0, unit="s", doc="a longer gap between two samples is refused (not allocated)"
+        10.0,
+        gt=0,
+        le=3600,
+        unit="s",
+        doc="a longer gap between two samples is refused (not allocated)",
     )
     # Initial state [x, y, z, vx, vy, vz] (m, m/s) at prior_t (s), if the file has no prior_*
     # columns (e.g. a bag); null = start from the first row's CoG and the lift speed.
     prior_state: Optional[List[float]] = param(
-        None, nullable=True, length=6, allowed="6 values (or null)"
+        None,
+        nullable=True,
+        length=6,
+        ge=-1000,
+        le=1000,
+        allowed="6 values in [-1000, 1000] (m, m/s; or null)",
     )
-    prior_t: Optional[float] = param(None, nullable=True, unit="s")
+    prior_t: Optional[float] = param(None, nullable=True, ge=0, le=1e6, unit="s")
 
 
 @dataclass(frozen=True)

@@ -27,15 +27,22 @@ from stbphd_cli.units import G, from_cm
 class GraspParams:
     """When the grasp slips and when it counts as stable."""
 
-    friction_mu: float = param(0.08, ge=0, doc="claw friction coefficient (paper: 0.05-0.1)")
-    claw_normal_force_n: float = param(80.0, ge=0, unit="N", doc="normal force of each claw")
+    # rubber on wet meat stays below 2; a gripper's claws push with at most a few kN
+    friction_mu: float = param(0.08, ge=0, le=2, doc="claw friction coefficient (paper: 0.05-0.1)")
+    claw_normal_force_n: float = param(
+        80.0, ge=0, le=5000, unit="N", doc="normal force of each claw"
+    )
     moment_threshold_cm: float = param(
-        1.0, gt=0, unit="cm", doc="stable: moment below M g times this lateral offset"
+        1.0, gt=0, le=100, unit="cm", doc="stable: moment below M g times this lateral offset"
     )
     speed_threshold_cm_s: float = param(
-        1.0, gt=0, unit="cm/s", doc="... and CoG speed relative to the gripper below this"
+        1.0,
+        gt=0,
+        le=1000,
+        unit="cm/s",
+        doc="... and CoG speed relative to the gripper below this",
     )
-    dwell_s: float = param(0.5, gt=0, unit="s", doc="... for this long")
+    dwell_s: float = param(0.5, gt=0, le=3600, unit="s", doc="... for this long")
 
 
 def moment_imbalance(cog: np.ndarray, grip: np.ndarray, mass: float) -> np.ndarray:

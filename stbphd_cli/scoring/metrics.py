@@ -13,9 +13,17 @@ from stbphd_cli.units import pct, to_cm
 
 @dataclass
 class MetricsParams:
-    ospa_c_cm: float = param(5.0, gt=0, unit="cm", doc="OSPA cut-off c; percentages are of c")
-    ospa_p: float = param(2.0, ge=1, doc="OSPA order p")
-    atcd_window: int = param(10, ge=1, unit="steps", doc="ATCD interval")
+    ospa_c_cm: float = param(
+        5.0, gt=0, le=1000, unit="cm", doc="OSPA cut-off c; percentages are of c"
+    )
+    ospa_p: float = param(2.0, ge=1, le=100, doc="OSPA order p")
+    atcd_window: int = param(
+        10,
+        ge=1,
+        le=1_000_000,
+        unit="steps",
+        doc="ATCD interval (at most the trial's T / tau steps: config.derived_checks)",
+    )
 
 
 def ospa(X: np.ndarray, Y: np.ndarray, c: float, p: float = 2.0) -> float:

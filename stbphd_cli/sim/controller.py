@@ -27,10 +27,11 @@ from stbphd_cli.units import from_cm
 @dataclass
 class ControllerParams:
     name: str = "none"
-    gain_per_s: float = param(1.0, ge=0, unit="1/s", doc="k")
-    max_tilt_rate_deg_s: float = param(20.0, ge=0, unit="deg/s")
+    # a wrist's bandwidth is a few Hz, its joint rates a few hundred deg/s
+    gain_per_s: float = param(1.0, ge=0, le=100, unit="1/s", doc="k")
+    max_tilt_rate_deg_s: float = param(20.0, ge=0, le=360, unit="deg/s")
     max_tilt_deg: float = param(30.0, ge=0, lt=90, unit="deg")
-    min_lever_cm: float = param(1.0, gt=0, unit="cm", doc="l_min")
+    min_lever_cm: float = param(1.0, gt=0, le=100, unit="cm", doc="l_min")
 
 
 @dataclass(frozen=True)

@@ -19,13 +19,20 @@ class GripperParams:
     evenly in time over [0, T]."""
 
     lift_accel_cm_s2: float = param(
-        0.56, unit="cm/s^2", doc="with the 2 cm/s start: ~17 cm rise over 5 s (Table 3)"
+        0.56,
+        ge=-1000,
+        le=1000,
+        allowed="in [-1000, 1000] cm/s^2 (a robot arm's lift stays within ~1 g)",
+        unit="cm/s^2",
+        doc="with the 2 cm/s start: ~17 cm rise over 5 s (Table 3)",
     )
     waypoints_cm: List[List[float]] = param(
         [[0.0, 0.0], [0.4, 0.9], [-0.2, 1.8], [-0.6, 1.9]],
         min_length=2,
+        ge=-100,
+        le=100,
         rule=lambda v: all(len(p) == 2 for p in v),
-        allowed=">= 2 [x, y] points",
+        allowed=">= 2 [x, y] points in [-100, 100] cm (lateral offsets of a lift)",
         unit="cm",
     )
 

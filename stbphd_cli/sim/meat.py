@@ -78,12 +78,24 @@ class MeatParams:
     nu: float = param(0.45, gt=0, lt=0.5, doc="Poisson's ratio")
     claws: int = param(6, ge=1, le=64)
     claw_angles_deg: Optional[List[float]] = param(
-        None, nullable=True, unit="deg", doc="around the vertical axis; null = even"
+        None,
+        nullable=True,
+        ge=-360,
+        le=360,
+        unit="deg",
+        doc="around the vertical axis; null = even",
     )
-    claw_jitter_deg: float = param(12.0, ge=0, unit="deg", doc="seeded asymmetry per claw angle")
+    claw_jitter_deg: float = param(
+        12.0, ge=0, le=90, unit="deg", doc="seeded asymmetry per claw angle"
+    )
     claw_height_frac: float = param(0.6, gt=0, lt=1, doc="claw contact height / box height")
     initial_cog_cm: List[float] = param(
-        [24.97, 20.01, 7.49], length=3, allowed="3 coordinates", unit="cm"
+        [24.97, 20.01, 7.49],
+        length=3,
+        ge=-1000,
+        le=1000,
+        allowed="3 coordinates in [-1000, 1000] cm (a cell's workspace)",
+        unit="cm",
     )
     initial_speed_cm_s: float = param(2.0, ge=0, le=1000, unit="cm/s", doc="initial lift speed")
 

@@ -1,0 +1,190 @@
+"""What a run may do to its directory: nothing deleted or replaced that the user did not ask
+for, and nothing half-written left behind.
+
+- A run directory holding a run of another config (its Parquet files carry another config
+  hash, sweep.job_hash) is not replaced unless `force=true`; the same config, complete, is
+  not re-run (the sweeps' rule), incomplete, it resumes.
+- A sweep directory holding jobs of another sweep (a job whose hash is none of this sweep's)
+  is refused the same way.
+- A run that fails removes what it created: the run directory if it made it (`.hydra/`,
+  the log, temporary files), else the entries it added, and the parents it made if empty.
+- A write that fails for lack of space or permission is said in one line naming the path
+  and the reason.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+from pathlib import Path
+
+from omegaconf import DictConfig, open_dict
+
+from stbphd_cli import sweep
+from stbphd_cli.io import read_metadata
+
+# errors of the file system, not of the run: said in one line, no traceback
+WRITE_ERRNOS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large (a file-size limit: ulimit -f)",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EROFS: "read-only file system",
+}
+
+
+def task_hash(cfg: DictConfig) -> str:
+    """The config hash the job will write (run.task: Hydra's node removed, the load file
+    applied), from a config composed with or without the hydra node."""
+    from stbphd_cli.identify import apply_load
+
+    task = cfg.copy()
+    if "hydra" in task:
+        with open_dict(task):
+            del task["hydra"]
+    return sweep.job_hash(apply_load(task))
+
+
+def stored_hash(directory: Path) -> str | None:
+    """The config hash of a run directory's outputs (either Parquet file), or None."""
+    for name in sweep.OUTPUTS:
+        try:
+            h = read_metadata(Path(directory) / name).get("stbphd.config_hash")
+        except Exception:  # noqa: BLE001 -- missing or unreadable: no run there
+            continue
+        if h:
+            return h
+    return None
+
+
+def unusable(key: str, path) -> str | None:
+    """`hydra.run.dir` / `hydra.sweep.dir` that cannot be a directory, as one line."""
+    text = "" if path is None else str(path)
+    if not text.strip():
+        return f"{key}={text!r}: must name a directory (empty: the run would write here)"
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        return f"{key}={text}: cannot be a run directory (a file is there)"
+    q = p
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        return f"{key}={text}: cannot be a run directory ({q} is a file)"
+    if not os.access(q, os.W_OK | os.X_OK):
+        why = "read-only file system" if _read_only(q) else "not writable"
+        return f"{key}={text}: cannot be a run directory ({q}: {why})"
+    return None
+
+
+def _read_only(p: Path) -> bool:
+    try:
+        return bool(os.statvfs(p).f_flag & os.ST_RDONLY)
+    except OSError:
+        return False
+
+
+def single(cfg: DictConfig) -> tuple[str | None, str | None]:
+    """(a refusal, a note) for a single run into cfg.hydra.run.dir: refused if it holds a
+    run of another config and not force; a note (run nothing) if it holds this config's
+    complete run and not force."""
+    d = cfg.hydra.run.dir
+    problem = unusable("hydra.run.dir", d)
+    if problem:
+        return problem, None
+    old = stored_hash(Path(d))
+    if old is None or cfg.force:
+        return None, None
+    new = task_hash(cfg)
+    if old != new:
+        return (
+            f"hydra.run.dir={d}: holds a run of another config (hash {old}, this one "
+            f"{new}); give another hydra.run.dir, or force=true to replace it"
+        ), None
+    if sweep.is_complete(Path(d), new):
+        return None, f"stbphd: {d} is complete for this config; force=true re-runs it"
+    return None, None
+
+
+def foreign_jobs(sweep_dir, hashes: list[str], numbered: bool) -> str | None:
+    """The first job directory of `sweep_dir` holding outputs of a config this sweep would
+    not write there, as a refusal; or None. `hashes`: this sweep's jobs' in order;
+    `numbered`: job i's directory is `i` (hydra.sweep.subdir's default), so directory i
+    must hold job i's config (a directory past the sweep's jobs is left alone: re-running
+    part of a sweep is fine); otherwise any of the sweep's."""
+    root = Path(str(sweep_dir))
+    if not root.is_dir():
+        return None
+    for job in sorted(p for p in root.iterdir() if p.is_dir()):
+        old = stored_hash(job)
+        if old is None:
+            continue
+        if numbered and job.name.isdigit():
+            i = int(job.name)
+            ok = i >= len(hashes) or hashes[i] == old
+        else:
+            ok = old in hashes
+        if not ok:
+            return (
+                f"hydra.sweep.dir={root}: holds another sweep (its job {job.name}, config "
+                f"hash {old}, is not this sweep's job there); give another hydra.sweep.dir, "
+                "or force=true to replace it"
+            )
+    return None
+
+
+class Created:
+    """What a run adds to its directory, to remove if it fails: snapshot before the run
+    (`Created(d)`), `remove()` after a failure."""
+
+    def __init__(self, directory) -> None:
+        self.dir = Path(str(directory)).absolute()
+        self.new_dirs = []  # the directory and parents that did not exist, deepest first
+        p = self.dir
+        while not p.exists():
+            self.new_dirs.append(p)
+            p = p.parent
+        self.before = set(os.listdir(self.dir)) if not self.new_dirs else set()
+
+    def remove(self) -> None:
+        if self.new_dirs:  # ours: everything in it is this run's (it held the lock)
+            shutil.rmtree(self.dir, ignore_errors=True)
+            for p in self.new_dirs[1:]:
+                try:
+                    p.rmdir()  # only if empty: another run may have started in it
+                except OSError:
+                    break
+            return
+        if not self.dir.is_dir():
+            return
+        for name in set(os.listdir(self.dir)) - self.before:
+            p = self.dir / name
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+
+
+def write_failure(exc: BaseException) -> str | None:
+    """A failed write for lack of space or permission (the exception or its causes), as
+    one line naming the path and the reason; None for any other exception."""
+    e: BaseException | None = exc
+    while e is not None:
+        if isinstance(e, OSError):
+            code = e.errno
+            text = str(e)
+            if code is None:  # pyarrow's OSError carries the errno only in its text
+                code = next((c for c in WRITE_ERRNOS if os.strerror(c) in text), None)
+            if code in WRITE_ERRNOS:
+                where = e.filename or _path_in(text) or "the run directory"
+                return f"{where}: cannot write: {WRITE_ERRNOS[code]}"
+        e = e.__cause__ or e.__context__
+    return None
+
+
+def _path_in(text: str) -> str | None:
+    for word in text.replace("'", " ").replace('"', " ").split():
+        if word.startswith("/") and len(word) > 1:
+            return word.rstrip(".,:;")
+    return None
