@@ -29,11 +29,68 @@ def _numba_cache_dir() -> str:
 # factorisation's results differ in the last bits between processes (measured 5e-15 m).
 os.environ.setdefault("MKL_CBWR", "AUTO,STRICT")
 
-# Set before numba is first imported (it reads the variable once); a user's own setting wins.
-if "NUMBA_CACHE_DIR" not in os.environ:
-    os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
-    try:  # private: numba's index files are pickles
-        os.makedirs(os.environ["NUMBA_CACHE_DIR"], mode=0o700, exist_ok=True)
-        os.chmod(os.environ["NUMBA_CACHE_DIR"], 0o700)
+
+def unsafe_cache_dir(path: str) -> str | None:
+    """Why `path` may not hold numba's cache, or None. numba's index files are pickles it
+    loads on every run: whoever can write the directory (or replace it, through a parent)
+    runs code in every run. So the directory must belong to this user and be writable by
+    no one else, and each directory above it belong to this user or root and be writable
+    by no one else (or be sticky, as /tmp is: others cannot rename what is not theirs)."""
+    import stat
+
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    if uid is None:  # no POSIX ownership (Windows): nothing to check
+        return None
+    p = Path(os.path.realpath(path))
+    try:
+        st = p.stat()
+    except OSError as e:
+        return f"{p}: {e.strerror}"
+    if st.st_uid != uid:
+        return f"{p} belongs to uid {st.st_uid}, not to you (uid {uid})"
+    if st.st_mode & 0o022:
+        return f"{p} is writable by others (mode {stat.S_IMODE(st.st_mode):o})"
+    for q in p.parents:
+        try:
+            st = q.stat()
+        except OSError as e:
+            return f"{q}: {e.strerror}"
+        if st.st_uid not in (uid, 0):
+            return f"{q} (above it) belongs to uid {st.st_uid}"
+        if st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX:
+            return f"{q} (above it) is writable by others (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def _private_cache() -> None:
+    """NUMBA_CACHE_DIR: the package's directory (_numba_cache_dir), or the user's own
+    setting, created private (0700); if it is not safe (unsafe_cache_dir), a fresh private
+    temporary directory for this process instead (compiled again next time), said once on
+    stderr. Set before numba is first imported (it reads the variable once)."""
+    import atexit
+    import shutil
+    import sys
+    import tempfile
+
+    path = os.environ.get("NUMBA_CACHE_DIR") or _numba_cache_dir()
+    try:
+        if not os.path.isdir(path):
+            os.makedirs(path, mode=0o700, exist_ok=True)
+            os.chmod(path, 0o700)
     except OSError:
         pass
+    why = unsafe_cache_dir(path)
+    if why is None:
+        os.environ["NUMBA_CACHE_DIR"] = path
+        return
+    tmp = tempfile.mkdtemp(prefix="stbphd-numba-")  # 0700, this process's own
+    atexit.register(shutil.rmtree, tmp, True)
+    os.environ["NUMBA_CACHE_DIR"] = tmp
+    print(
+        f"stbphd: warning: numba's cache not used ({why}): compiling into a private "
+        f"temporary directory (chmod go-w it, or set NUMBA_CACHE_DIR to a private one)",
+        file=sys.stderr,
+    )
+
+
+_private_cache()

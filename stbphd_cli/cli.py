@@ -24,6 +24,7 @@ COMMANDS = {
     "view": "view",
     "samples": "samples",
     "plot": "plot",
+    "warmup": "warmup",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
@@ -34,6 +35,7 @@ SUMMARIES = {
     "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
     "samples": "write the sample recordings, a bag and a load file into a folder",
     "plot": "figures of runs: error vs time, trajectories, a metric against a key",
+    "warmup": "compile the kernels a config will use, ahead of a cluster job or a robot run",
 }
 
 

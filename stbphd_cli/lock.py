@@ -5,7 +5,9 @@ A second process that finds the lock held by a live process refuses (a single ru
 line, exit 2; a sweep job: skipped, so two identical sweeps never run a job twice). A lock
 whose process is gone (killed with -9: no chance to remove it) is stale and taken over,
 so kill -9 resumes keep working. The start time guards against a recycled pid; a lock
-written on another host is trusted as held (its pid cannot be checked from here).
+without one (an older version's) is stale when its pid's process started after the lock
+was written. A lock written on another host is trusted as held (its pid cannot be checked
+from here): the refusal names its host, pid and start, and how to release it by hand.
 """
 
 from __future__ import annotations
@@ -37,7 +39,27 @@ def _start_time(pid: int) -> str | None:
     return stat.rsplit(")", 1)[1].split()[19]
 
 
-def _alive(info: dict) -> bool:
+def _boot_time() -> float | None:
+    try:
+        for line in Path("/proc/stat").read_text().splitlines():
+            if line.startswith("btime "):
+                return float(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
+def _started_at(pid: int) -> float | None:
+    """The process's start as a Unix time (boot time + its start ticks), or None."""
+    ticks, boot = _start_time(pid), _boot_time()
+    if ticks is None or boot is None:
+        return None
+    return boot + int(ticks) / os.sysconf("SC_CLK_TCK")
+
+
+def _alive(info: dict, written: float | None = None) -> bool:
+    """Whether the lock's process still runs: on this host, its pid alive with the start
+    time the lock recorded (without one: started before the lock was `written`)."""
     if info.get("host") != socket.gethostname():
         return True
     pid = int(info.get("pid", -1))
@@ -50,16 +72,37 @@ def _alive(info: dict) -> bool:
     except PermissionError:  # someone else's live process
         return True
     start = _start_time(pid)
-    return start is None or info.get("start") in (None, start)
+    if start is None:
+        return True
+    if info.get("start") is not None:
+        return info["start"] == start
+    began = _started_at(pid)  # no start time in the lock: compare with its file's time
+    return written is None or began is None or began <= written + 1.0
 
 
 def holder(directory: Path) -> dict | None:
     """The live holder of the directory's lock (its lock file's contents), or None."""
+    path = Path(directory) / NAME
     try:
-        info = json.loads((Path(directory) / NAME).read_text())
+        info = json.loads(path.read_text())
+        written = path.stat().st_mtime
     except (OSError, ValueError):
         return None
-    return info if _alive(info) else None
+    if not isinstance(info, dict):
+        return None
+    return info if _alive(info, written) else None
+
+
+def busy_message(directory: Path, path: Path, info: dict) -> str:
+    """Whose lock it is (pid, host, since when) and how to release it."""
+    host = info.get("host")
+    here = host == socket.gethostname()
+    check = f"`ps -p {info.get('pid')}`" if here else f"on {host}"
+    return (
+        f"{directory}: in use by pid {info.get('pid')} on {host} (since "
+        f"{info.get('since', 'an unknown time')}); wait for it, or give another "
+        f"hydra.run.dir; if that process is gone ({check}), remove {path}"
+    )
 
 
 class DirLock:
@@ -96,10 +139,7 @@ class DirLock:
                     continue
                 if info.get("pid") == me["pid"] and info.get("host") == me["host"]:
                     return self  # ours already
-                raise Busy(
-                    f"{self.dir}: in use by pid {info.get('pid')} on {info.get('host')} "
-                    f"(since {info.get('since')}); wait for it, or give another hydra.run.dir"
-                ) from None
+                raise Busy(busy_message(self.dir, self.path, info)) from None
             with os.fdopen(fd, "w") as f:
                 json.dump(me, f)
             self.owned = True

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import time
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from stbphd_cli.io import ParquetChunks, write_parquet
 from stbphd_cli.lock import Busy, DirLock
 from stbphd_cli.pipeline import Job, prepare, resolve, run_chunk, with_filter
 from stbphd_cli.report.console import summary_table
+from stbphd_cli.rundir import absolute_paths
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.threads import JOBS_ENV, cores, small_dense
 
@@ -68,7 +70,67 @@ def job_keys(cfg: DictConfig, job: Job) -> dict:
     }
 
 
-WARMED: set = set()  # the (filter, backend, world) kernels this process has run once
+WARMED: set = set()  # the (filter, backend, world, controller) paths this process has run
+# Seconds the first use of a path compiles for (`stbphd warmup` on an empty cache, the
+# 2-core development machine, 2026-12-16): the kernels every run shares (draws, simulator,
+# sensors, metrics), each filter's own, the closed loop's; said before compiling (announce).
+SHARED_COMPILE_S = 10.0
+FILTER_COMPILE_S = {
+    "stb_phd": 8.0,
+    "gm_phd": 7.0,
+    "kf": 3.0,
+    "ukf": 6.0,
+    "starting_point": 3.0,
+    "phd_ha": 8.0,
+    "lmb": 11.0,
+    "smc_phd": 14.0,
+    "tpmbm": 28.0,
+}
+CLOSED_LOOP_COMPILE_S = 2.0
+MARKERS = "stbphd-warm"  # under NUMBA_CACHE_DIR: one file per path compiled there
+
+
+def warm_key(job: Job) -> tuple[str, str, str, str]:
+    spec = job.spec
+    return (spec.filter.name, spec.dynamics.name, spec.world.name, type(job.controller).__name__)
+
+
+def _marker(key: tuple) -> Path | None:
+    cache = os.environ.get("NUMBA_CACHE_DIR")
+    return Path(cache, MARKERS, "-".join(key)) if cache else None
+
+
+def announce(job: Job, key: tuple) -> None:
+    """One line on stderr (a terminal or not) before a path's first use in this cache:
+    what compiles, about how long, and that no trial's time includes it."""
+    marker = _marker(key)
+    if marker is None or marker.exists():
+        return
+    seconds = FILTER_COMPILE_S.get(key[0], 20.0)
+    if not marker.parent.is_dir() or not any(marker.parent.iterdir()):
+        seconds += SHARED_COMPILE_S  # nothing compiled in this cache yet
+    what = f"filter={key[0]}"
+    if job.closed:
+        seconds += CLOSED_LOOP_COMPILE_S
+        what += f", the closed loop ({key[3]})"
+    print(
+        f"stbphd: first use of {what} with stbphd {__version__} here: numba compiles its "
+        f"kernels (~{seconds:.0f} s, once; cached in {os.environ.get('NUMBA_CACHE_DIR')}); "
+        "no trial's time includes it",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _mark(key: tuple, seconds: float) -> None:
+    marker = _marker(key)
+    if marker is None or marker.exists():
+        return
+    try:
+        marker.parent.mkdir(mode=0o700, exist_ok=True)
+        marker.write_text(f"{seconds:.1f}\n")
+    except OSError:  # a read-only cache: the notice is said again next time
+        pass
 
 
 def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
@@ -76,20 +138,15 @@ def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
     trial's time includes compiling or loading them (docs/metrics.md): on the point-mass
     open loop with the job's filter, world and sensors (the kernels the other sources and
     the closed loop share), STB-PHD with a zero KL threshold so that its compensation path
-    runs too. Once per process for a filter, backend and world: a sweep's later jobs skip
-    it. The first use on a machine compiles the kernels; that is said on stderr."""
+    runs too; then the closed loop, if the job has one. Once per process for a filter,
+    backend, world and controller: a sweep's later jobs skip it. The first use of a path in
+    a numba cache compiles it: `announce` says so first, on stderr."""
     spec = job.spec
-    key = (spec.filter.name, spec.dynamics.name, spec.world.name, type(job.controller).__name__)
+    key = warm_key(job)
     if key in WARMED:
         return
-    cache = os.environ.get("NUMBA_CACHE_DIR")
-    if cache and not any(Path(cache).rglob("*.nbi")):
-        print(
-            f"stbphd: first use of stbphd {__version__} here: numba compiles its kernels "
-            f"(~40 s, once; cached in {cache})",
-            file=sys.stderr,
-            flush=True,
-        )
+    announce(job, key)
+    t0 = time.perf_counter()
     has_kl = "kl_threshold" in {f.name for f in fields(spec.filter)}
     changes = {"kl_threshold": 0.0} if has_kl else {}
     warm = replace(
@@ -101,9 +158,11 @@ def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
     wjob = prepare(warm)
     arrays = run_chunk(wjob, np.array([0]))
     results.score(arrays, warm.tau, warm.metrics, warm.grasp)
-    if job.closed:  # the closed loop's own Python paths (no kernel of its own)
+    if job.closed:  # the closed loop's own paths
         arrays = run_chunk(replace(wjob, controller=job.controller), np.array([0]))
+        results.score(arrays, warm.tau, warm.metrics, warm.grasp)
     WARMED.add(key)
+    _mark(key, time.perf_counter() - t0)
 
 
 def chunks(n: int, size: int) -> list[np.ndarray]:
@@ -152,6 +211,8 @@ def task(cfg: DictConfig) -> None:
     """One Hydra job. In a multirun: skip it if already complete (unless force), report
     progress, and record a failure without stopping the sweep (unless fail_fast)."""
     hc = HydraConfig.get()
+    if hc.job.chdir:  # the job runs in its directory: the user's paths are the launch's
+        cfg = absolute_paths(cfg, hc.runtime.cwd)
     cfg = apply_load(cfg)
     out_dir = Path(hc.runtime.output_dir)
     overrides = list(hc.overrides.task)

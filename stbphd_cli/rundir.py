@@ -35,15 +35,35 @@ WRITE_ERRNOS = {
 }
 
 
-def task_hash(cfg: DictConfig) -> str:
-    """The config hash the job will write (run.task: Hydra's node removed, the load file
-    applied), from a config composed with or without the hydra node."""
+PATH_KEYS = ("recording.path", "load")  # files a config names, relative to where it ran
+
+
+def absolute_paths(cfg: DictConfig, cwd: str) -> DictConfig:
+    """The config's file paths (PATH_KEYS) made absolute against `cwd`, in place: with
+    hydra.job.chdir=true the job runs in its output directory, where a path relative to
+    the directory the user ran in names nothing."""
+    from omegaconf import OmegaConf
+
+    for key in PATH_KEYS:
+        value = OmegaConf.select(cfg, key)
+        if value and not os.path.isabs(str(value)):
+            OmegaConf.update(cfg, key, os.path.join(cwd, str(value)))
+    return cfg
+
+
+def task_hash(cfg: DictConfig, chdir: bool | None = None) -> str:
+    """The config hash the job will write (run.task: Hydra's node removed, the paths made
+    absolute under hydra.job.chdir, the load file applied), from a config composed with or
+    without the hydra node (then `chdir` says hydra.job.chdir)."""
     from stbphd_cli.identify import apply_load
 
     task = cfg.copy()
     if "hydra" in task:
+        chdir = bool(task.hydra.job.chdir) if chdir is None else chdir
         with open_dict(task):
             del task["hydra"]
+    if chdir:
+        absolute_paths(task, os.getcwd())
     return sweep.job_hash(apply_load(task))
 
 

@@ -120,7 +120,7 @@ def sweep_dir_problem(hydra_cfg, cfgs: list) -> str | None:
     if problem or any(c.force for c in cfgs):
         return problem
     subdir = OmegaConf.to_container(hydra_cfg.hydra.sweep, resolve=False).get("subdir")
-    hashes = [rundir.task_hash(c) for c in cfgs]
+    hashes = [rundir.task_hash(c, bool(hydra_cfg.hydra.job.chdir)) for c in cfgs]
     return rundir.foreign_jobs(d, hashes, numbered=subdir == "${hydra.job.num}")
 
 
