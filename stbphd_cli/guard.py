@@ -15,6 +15,7 @@ with the pip command that installs it (`launcher_extra`).
 from __future__ import annotations
 
 import importlib.util
+import os
 from typing import Any
 
 REFUSED_FLAGS = {
@@ -137,3 +138,41 @@ def composed(cfg) -> str | None:
                 "launchers and sweepers, stbphd's callback and logging's handlers are allowed)"
             )
     return None
+
+
+def app_config(args, config_path: str, task) -> str | None:
+    """`composed` of the config hydra.main will compose for these arguments: its search
+    path (the package's conf/ or --config-path, then --config-dir), --config-name, the
+    overrides, the hydra node; for a launch with any of those options (a plain run or
+    sweep composes the package's config itself). Logging is not configured here."""
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import (
+        create_automatic_config_search_path,
+        detect_calling_file_or_module_from_task_function,
+    )
+    from hydra.core.config_search_path import SearchPathQuery
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    calling_file, calling_module = detect_calling_file_or_module_from_task_function(task)
+    search_path = create_automatic_config_search_path(
+        calling_file, calling_module, args.config_path or config_path
+    )
+    if args.config_dir is not None:
+        search_path.prepend(
+            provider="command-line",
+            path=f"file://{os.path.abspath(args.config_dir)}",
+            anchor=SearchPathQuery(provider="schema"),
+        )
+    GlobalHydra.instance().clear()
+    try:
+        hydra = Hydra.create_main_hydra2(task_name="run", config_search_path=search_path)
+        cfg = hydra.compose_config(
+            args.config_name or "config",
+            list(args.overrides),
+            run_mode=RunMode.MULTIRUN if args.multirun else RunMode.RUN,
+            with_log_configuration=False,
+        )
+    finally:
+        GlobalHydra.instance().clear()
+    return composed(cfg)

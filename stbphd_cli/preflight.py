@@ -65,7 +65,8 @@ class Estimate:
 
     seconds: float
     bytes: float
-    what: str
+    what: str  # the size the time comes from
+    size: str  # ... and the memory
     driver: str  # the setting that costs the most, to name in a refusal
 
 
@@ -126,11 +127,11 @@ def estimate(cfg: DictConfig) -> Estimate:
     if body_us > step_us:
         driver = f"dynamics={cfg.dynamics.name} (dynamics.nodes={cfg.dynamics.nodes})"
     if n * n * SET_PAIR_NS * 1e-3 > n * (step_us + body_us):  # the set distance dominates
-        driver = f"T={cfg.T} ({n:,} steps: the set distance costs steps^2)"
+        driver = f"T={cfg.T}: {n:,} steps, the set distance grows as steps^2"
     seconds = JOB_S + trials * per_trial
     mem, size = memory_bytes(cfg)
     what = f"{trials:,} trials x {n:,} steps, {(step_us + body_us) / 1e3:.3g} ms a trial-step"
-    return Estimate(seconds, mem, f"{what}; {size}", driver)
+    return Estimate(seconds, mem, what, size, driver)
 
 
 def duration(seconds: float) -> str:
@@ -160,14 +161,14 @@ def refusal(cfg: DictConfig, est: Estimate) -> str | None:
     if est.seconds > 3600.0 * limit_h:
         return (
             f"trials={cfg.trials}: the run would take about {duration(est.seconds)} on this "
-            f"machine ({est.what}; mostly {est.driver}), over time_limit_h={limit_h:g}: lower "
-            "trials, T or that setting, or raise time_limit_h"
+            f"machine ({est.what}), most of it from {est.driver}; over time_limit_h="
+            f"{limit_h:g}: lower trials, T or that setting, or raise time_limit_h"
         )
     have = available_memory()
     if est.bytes > MEMORY_SHARE * have:
         return (
             f"trials={cfg.trials}: the run would hold about {est.bytes / 2**30:.1f} GiB "
-            f"({est.what}); this machine has {have / 2**30:.1f} GiB available (a run may plan "
+            f"({est.size}); this machine has {have / 2**30:.1f} GiB available (a run may plan "
             f"{MEMORY_SHARE:.0%}): lower chunk, T, the clutter rate or the particles"
         )
     return None
@@ -185,7 +186,7 @@ def check(cfgs: list[DictConfig]) -> tuple[str | None, str | None]:
         total += est.seconds
     if total <= WARN_S:
         return None, None
-    jobs = f"{len(cfgs)} jobs" if len(cfgs) > 1 else f"({est.what}; mostly {est.driver})"
+    jobs = f"({len(cfgs)} jobs)" if len(cfgs) > 1 else f"({est.what}; most from {est.driver})"
     return None, (
         f"stbphd: this will take about {duration(total)} on this machine {jobs}; "
         "more than time_limit_h is refused"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import sys
@@ -138,15 +139,28 @@ def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
     trial's time includes compiling or loading them (docs/metrics.md): on the point-mass
     open loop with the job's filter, world and sensors (the kernels the other sources and
     the closed loop share), STB-PHD with a zero KL threshold so that its compensation path
-    runs too; then the closed loop, if the job has one. Once per process for a filter,
+    runs too; then the closed loop, if the job has one; chunks of one and of two trials.
+    Once per process for a filter,
     backend, world and controller: a sweep's later jobs skip it. The first use of a path in
     a numba cache compiles it: `announce` says so first, on stderr."""
-    spec = job.spec
     key = warm_key(job)
     if key in WARMED:
         return
     announce(job, key)
     t0 = time.perf_counter()
+    try:
+        _warm(job)
+    except OSError as e:  # numba's cache write names no file: name its directory
+        if e.filename is not None or e.errno is None:
+            raise
+        raise OSError(e.errno, os.strerror(e.errno), os.environ.get("NUMBA_CACHE_DIR")) from e
+    WARMED.add(key)
+    _mark(key, time.perf_counter() - t0)
+
+
+def _warm(job: Job) -> None:
+    """warm_up's throw-away trials."""
+    spec = job.spec
     has_kl = "kl_threshold" in {f.name for f in fields(spec.filter)}
     changes = {"kl_threshold": 0.0} if has_kl else {}
     warm = replace(
@@ -156,13 +170,12 @@ def warm_up(job: Job, cfg: DictConfig | None = None) -> None:
         T=max(2 * spec.tau, min(spec.T, 10 * spec.tau)),
     )
     wjob = prepare(warm)
-    arrays = run_chunk(wjob, np.array([0]))
-    results.score(arrays, warm.tau, warm.metrics, warm.grasp)
-    if job.closed:  # the closed loop's own paths
-        arrays = run_chunk(replace(wjob, controller=job.controller), np.array([0]))
+    jobs = [wjob, replace(wjob, controller=job.controller)] if job.closed else [wjob]
+    # a chunk of one trial and one of two: numba compiles a kernel per array type, and a
+    # broadcast input is read-only when B = 1 and a writable copy when B > 1
+    for j, trials in itertools.product(jobs, ([0], [0, 1])):
+        arrays = run_chunk(j, np.array(trials))
         results.score(arrays, warm.tau, warm.metrics, warm.grasp)
-    WARMED.add(key)
-    _mark(key, time.perf_counter() - t0)
 
 
 def chunks(n: int, size: int) -> list[np.ndarray]:

@@ -4,6 +4,7 @@ traceback, nothing written. The CLI's entry point runs in-process (cli.main), so
 catalogue costs seconds."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -83,8 +84,8 @@ RUN = [
     ("sensor.clutter_rate=-1", "sensor.clutter_rate=-1.0: must be"),
     ("sensor.clutter_rate=1e7", "sensor.clutter_rate=10000000.0: must be"),
     ("trials=100000000 sensor.clutter_rate=50 time_limit_h=10000", "GiB"),
-    ("filter=smc_phd filter.particles=10000000 trials=1000", "mostly filter.particles=10000000"),
-    ("T=1000 tau=0.001 trials=100", "the set distance costs steps^2), over time_limit_h=24"),
+    ("filter=smc_phd filter.particles=10000000 trials=1000", "from filter.particles=10000000;"),
+    ("T=1000 tau=0.001 trials=100", "most of it from T=1000.0: 1,000,000 steps, the set distance"),
     ("trials=2000 time_limit_h=0.001", "over time_limit_h=0.001"),
     # data loss
     ("dropout=burst dropout.burst_len=0", "dropout.burst_len=0.0: must be"),
@@ -121,15 +122,113 @@ RUN = [
     ("recording.sync=cubic", "recording.sync='cubic': must be nearest or interpolate"),
     ("recording.max_skew_s=-1", "recording.max_skew_s=-1.0: must be"),
     ("recording.decimate=median", "recording.decimate='median': must be mean or last"),
+    # issue 29: integers past what their consumer takes, finite but absurd magnitudes
+    ("seed=18446744073709551616", "seed=18446744073709551616: must be an integer in [0, 2^63"),
+    ("seed=9223372036854775808", "seed=9223372036854775808: must be"),
+    ("sensor.obs_var_cm2=[1e300,3,3]", "sensor.obs_var_cm2=[1e+300, 3.0, 3.0]: must be"),
+    ("gripper.lift_accel_cm_s2=1e300", "gripper.lift_accel_cm_s2=1e+300: must be in [-1000, 1000]"),
+    ("mass=auto sensor.force_bias_std=1e9", "sensor.force_bias_std=1000000000.0: must be"),
+    ("dropout=burst dropout.burst_len=1e300", "dropout.burst_len=1e+300: must be"),
+    ("controller=posture controller.gain_per_s=1e12", "controller.gain_per_s=1000000000000.0"),
+    ("gripper.waypoints_cm=[[0.0,0.0],[1e6,0.0]]", "gripper.waypoints_cm=[[0.0, 0.0], [1000000.0"),
+    ("filter=smc_phd filter.particles=100000000", "filter.particles=100000000: must be"),
+    ("filter.max_components=1000000", "filter.max_components=1000000: must be"),
+    # windows longer than the trial
+    ("metrics.atcd_window=100000", "metrics.atcd_window=100000: must be at most the trial's 100"),
+    ("metrics.atcd_window=101", "metrics.atcd_window=101: must be at most the trial's 100 steps"),
+    ("T=1 metrics.atcd_window=21", "metrics.atcd_window=21: must be at most the trial's 20"),
+    ("filter.window=101", "filter.window=101: must be at most the trial's 100 steps"),
+    ("filter=tpmbm filter.window=40 T=1", "filter.window=40: must be at most the trial's 20"),
+    # resources: the preflight's estimate against time_limit_h and the machine's memory
+    ("T=50000", "T=50000.0: must be in (0, 3600]"),
+    ("T=100.1 tau=0.0001", "T=100.1: gives 1,001,000 steps of tau=0.0001; at most 1,000,000"),
+    ("T=100 tau=0.0001 trials=30", "trials=30: the run would take about"),
+    ("time_limit_h=0", "time_limit_h=0.0: must be"),
+    ("time_limit_h=1e9", "time_limit_h=1000000000.0: must be"),
+    # paths
+    ("hydra.run.dir=''", "hydra.run.dir='': must name a directory"),
+    # no code from an override
+    ("+hydra.callbacks.x._target_=pathlib.Path.touch", "+hydra.callbacks.x._target_=pathlib"),
+    ("hydra.callbacks.sweep_report._target_=os.system", "_target_=os.system: refused"),
+    ("+hydra.callbacks.x.y=1", "+hydra.callbacks.x.y=1: refused: a callback is code"),
+    ("hydra.launcher._target_=os.system", "hydra.launcher._target_=os.system: refused"),
+    ("hydra.sweeper._target_=os.system", "hydra.sweeper._target_=os.system: refused"),
+    ("hydra.job_logging.handlers.console.class=os.system", "console.class=os.system: refused"),
+    ("+hydra.job_logging.formatters.x.()=os.system", "x.()=os.system: refused"),
+    ("+meat._target_=os.system", "+meat._target_=os.system: refused"),
+    ("hydra.job.env_set.PYTHONSTARTUP=/tmp/x.py", "PYTHONSTARTUP=/tmp/x.py: refused"),
+    ("hydra.job.env_set.LD_PRELOAD=/tmp/x.so", "LD_PRELOAD=/tmp/x.so: refused"),
+    ("hydra.job.env_set.NUMBA_CACHE_DIR=/tmp/x", "NUMBA_CACHE_DIR=/tmp/x: refused"),
 ]
+
+
+SAMPLE = os.path.join(os.path.dirname(__file__), "..", "data", "recordings", "synthetic_grasp.csv")
+
+
+def _outside(rng, integer: bool) -> list:
+    """A value just above a field's upper bound and one just below its lower bound."""
+    out = []
+    if rng.le is not None:
+        out.append(rng.le + 1 if integer or rng.le <= 0 else rng.le * 2 + 1)
+    elif rng.lt is not None:
+        out.append(rng.lt)
+    if rng.ge is not None:
+        out.append(rng.ge - 1 if integer or rng.ge <= 0 else rng.ge / 2)
+    elif rng.gt is not None:
+        out.append(rng.gt)
+    return [int(v) if integer else float(v) for v in out]
+
+
+def _literal(value, length) -> str:
+    v = repr(value)
+    return f"[{','.join([v] * length)}]" if length else v
+
+
+def field_cases() -> list[tuple[str, str]]:
+    """Every numeric field of every schema (the run's, each section's, each filter's,
+    backend's and controller's Params) just outside its bounds, with the group that makes
+    the field live: (overrides, the line's start). The bounds are what a real cell can
+    produce (issue 29), so every one is a refusal a user can meet."""
+    import dataclasses
+
+    from stbphd_cli.config import PLUGIN_SECTIONS, RunSchema, register_configs
+    from stbphd_cli.fields import RANGE
+
+    register_configs()
+    schemas = [("", "", RunSchema)]
+    for f in dataclasses.fields(RunSchema):
+        if f.name not in PLUGIN_SECTIONS and callable(f.default_factory):
+            extra = f"source=recording recording.path={SAMPLE}" if f.name == "recording" else ""
+            schemas.append((f.name, extra, f.default_factory))
+    for key, registry in PLUGIN_SECTIONS.items():
+        for name in registry.names():
+            schemas.append((key, f"{key}={name}", registry.get(name).Params))
+    cases, seen = [], set()
+    for key, extra, schema in schemas:
+        for f in dataclasses.fields(schema):
+            rng = f.metadata.get(RANGE)
+            full = f"{key}.{f.name}" if key else f.name
+            if rng is None or rng.choices is not None or full in seen:
+                continue
+            seen.add(full)
+            kind = str(f.type)
+            if "List[List" in kind or not ("int" in kind or "float" in kind):
+                continue
+            length = rng.length or rng.min_length or 0
+            if "List" in kind and not length:
+                length = 1
+            for v in _outside(rng, integer="int" in kind and "float" not in kind):
+                case = f"{extra} {full}={_literal(v, length)}".strip()
+                cases.append((case, f"{full}="))
+    return cases
+
+
+FIELDS = field_cases()
 
 
 def clean_csv(path, change):
     change(pd.read_csv(SAMPLE)).to_csv(path, index=False)
     return path
-
-
-SAMPLE = os.path.join(os.path.dirname(__file__), "..", "data", "recordings", "synthetic_grasp.csv")
 
 
 def _ms(d):
@@ -229,6 +328,13 @@ RECORDINGS = [
 ]
 
 
+def split(args: str) -> list[str]:
+    """The overrides of a case as a shell would pass them (quotes kept inside a value)."""
+    import shlex
+
+    return [w.replace("\0", "'") for w in shlex.split(args.replace("'", "\0"))]
+
+
 def refused(capsys, tmp_path, argv):
     """Run the CLI in tmp_path; assert the refusal contract; return the line."""
     cwd = os.getcwd()
@@ -247,10 +353,18 @@ def refused(capsys, tmp_path, argv):
 
 @pytest.mark.parametrize("args, needle", RUN, ids=[a for a, _ in RUN])
 def test_run_refuses(capsys, tmp_path, args, needle):
-    run_dir = tmp_path / "run"
-    line = refused(capsys, tmp_path, ["run", *args.split(), f"hydra.run.dir={run_dir}"])
+    run_dir = tmp_path / "run"  # first: an hydra.run.dir of the case wins
+    line = refused(capsys, tmp_path, ["run", f"hydra.run.dir={run_dir}", *split(args)])
     assert needle in line, line
     assert line.startswith("stbphd: error: ")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("args, needle", FIELDS, ids=[a for a, _ in FIELDS])
+def test_every_bound_refuses(capsys, tmp_path, args, needle):
+    """Every field just outside its range: one line naming the field and its range."""
+    line = refused(capsys, tmp_path, ["run", f"hydra.run.dir={tmp_path / 'run'}", *args.split()])
+    assert needle in line and ": must be" in line, line
     assert not any(tmp_path.iterdir())
 
 
@@ -286,10 +400,96 @@ def test_run_dir_that_is_a_file_is_refused(capsys, tmp_path):
         (["frobnicate"], "unknown command 'frobnicate'"),
         (["reproduce", "--jobs", "0"], "--jobs=0: must be an integer >= 1"),
         (["reproduce", "--budget-min", "5"], "--budget-min: unknown option"),
+        (["run", "--experimental-rerun", "x.pkl"], "--experimental-rerun: refused: it unpickles"),
+        (["run", "-m", "loss=0.1,1.5"], "loss=1.5: must be in [0, 1) (job loss=1.5)"),
+        (["run", "-m", "seed=0,18446744073709551616"], "seed=18446744073709551616: must be"),
+        (["run", "-m", "loss=0.1,0.2", "hydra.sweep.dir=''"], "hydra.sweep.dir='': must name"),
+        (["run", "-m", "+hydra.callbacks.x._target_=os.system"], "_target_=os.system: refused"),
+        (["run", "-m", "trials=2000", "time_limit_h=0.001"], "over time_limit_h=0.001"),
+        (["warmup", "loss=2"], "loss=2.0: must be in [0, 1)"),
+        (["warmup", "--fast"], "--fast: unknown option"),
+        (["warmup", "hydra.launcher._target_=os.system"], "_target_=os.system: refused"),
     ],
 )
 def test_other_commands_refuse(capsys, tmp_path, argv, needle):
     assert needle in refused(capsys, tmp_path, argv)
+    assert not any(tmp_path.iterdir())
+
+
+def test_experimental_rerun_never_unpickles(capsys, tmp_path):
+    """Hydra's --experimental-rerun FILE would unpickle FILE: a pickle that touches a file
+    when loaded is refused and never loaded."""
+    import pickle
+
+    class Touch:
+        def __reduce__(self):
+            return (Path.touch, (tmp_path / "pwned",))
+
+    (tmp_path / "evil.pkl").write_bytes(pickle.dumps(Touch()))
+    line = refused(capsys, tmp_path, ["run", "--experimental-rerun", str(tmp_path / "evil.pkl")])
+    assert "refused" in line and not (tmp_path / "pwned").exists()
+
+
+def test_a_config_file_naming_code_is_refused(capsys, tmp_path):
+    """A --config-dir whose config adds a callback (code from a file): refused, not run."""
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "config.yaml").write_text(
+        "defaults:\n  - run_schema\n  - _self_\nhydra:\n  callbacks:\n    x:\n"
+        "      _target_: pathlib.Path.touch\n      self: pwned\n"
+    )
+    (conf / "evil.yaml").write_text((conf / "config.yaml").read_text())
+    line = refused(capsys, tmp_path, ["run", "--config-dir", str(conf), "--config-name", "evil"])
+    assert "hydra.callbacks.x._target_=pathlib.Path.touch: refused" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["conf"]
+
+
+def test_a_missing_launcher_extra_says_what_to_install(capsys, tmp_path, monkeypatch):
+    from stbphd_cli import guard
+
+    monkeypatch.setattr(guard, "installed", lambda module: False)
+    for argv in (
+        ["run", "-m", "hydra/launcher=joblib", "loss=0.1,0.2"],
+        ["run", "hydra/launcher=joblib"],
+    ):
+        line = refused(capsys, tmp_path, argv)
+        assert line.endswith("the launcher is not installed: pip install 'stbphd[joblib]'"), line
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_finished_run_is_not_replaced_by_another_config(capsys, tmp_path):
+    """seed=1 into the directory of a finished seed=0 run: refused (exit 2, one line), its
+    files unchanged; the same config again is complete (exit 0, nothing re-run); force=true
+    replaces it."""
+    run = tmp_path / "R"
+    base = ["run", "trials=2", "progress=false", f"hydra.run.dir={run}"]
+    assert main(base) == 0
+    capsys.readouterr()
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    line = refused(capsys, tmp_path, [*base, "seed=1"])
+    assert f"hydra.run.dir={run}: holds a run of another config" in line
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    assert main(base) == 0
+    assert "is complete for this config" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    assert main([*base, "seed=1", "force=true"]) == 0
+    assert pd.read_parquet(run / "summary.parquet")["seed"].eq(1).all()
+
+
+def test_a_sweep_directory_of_another_sweep_is_refused(capsys, tmp_path):
+    sweep = tmp_path / "S"
+    base = ["run", "-m", "trials=2", "progress=false", f"hydra.sweep.dir={sweep}"]
+    assert main([*base, "loss=0.05,0.1"]) == 0
+    capsys.readouterr()
+    before = {p: p.read_bytes() for p in sweep.rglob("*.parquet")}
+    line = refused(capsys, tmp_path, [*base, "loss=0.2,0.1"])
+    assert f"hydra.sweep.dir={sweep}: holds another sweep (its job 0" in line, line
+    assert {p: p.read_bytes() for p in sweep.rglob("*.parquet")} == before
+    f = tmp_path / "afile"
+    f.write_text("x")
+    line = refused(capsys, tmp_path, ["run", "-m", "loss=0.1,0.2", f"hydra.sweep.dir={f}"])
+    assert f"hydra.sweep.dir={f}: cannot be a run directory (a file is there)" in line
+    assert f.read_text() == "x"
 
 
 def test_identify_refuses_a_raw_sign_recording(capsys, tmp_path):
@@ -305,7 +505,8 @@ def test_identify_refuses_a_raw_sign_recording(capsys, tmp_path):
 
 
 def test_the_catalogue_is_large():
-    assert len(RUN) + len(RECORDINGS) + 9 >= 80
+    """Issue 29: at least 250 bad inputs in all, each class of the issue among them."""
+    assert len(RUN) + len(FIELDS) + len(RECORDINGS) + 17 >= 250
 
 
 def test_a_busy_run_directory_is_refused_and_left_alone(capsys, tmp_path):

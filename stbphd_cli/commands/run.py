@@ -94,7 +94,7 @@ def refused_overrides(overrides: list[str]) -> str | None:
     named by an override (guard.py), a launcher whose extra is not installed."""
     from stbphd_cli import guard
 
-    return added_keys(overrides) or guard.overrides(overrides) or guard.launcher_extra(overrides)
+    return guard.overrides(overrides) or added_keys(overrides) or guard.launcher_extra(overrides)
 
 
 def job_costs(cfgs: list) -> str | None:
@@ -232,6 +232,25 @@ def run_removing(go, created) -> int:
     return 0
 
 
+def app_config(args, plain: bool) -> str | None:
+    """With --config-dir / --config-path / --config-name: the config hydra.main will
+    compose, checked for code (guard.app_config); the one line, or None."""
+    if plain:
+        return None
+    from hydra.errors import HydraException, MissingConfigException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from stbphd_cli.guard import app_config as check
+    from stbphd_cli.run import task
+
+    try:
+        return check(args, config_dir(), task)
+    except MissingConfigException as e:
+        return _missing(e)
+    except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
+        return _one_line(e)
+
+
 def run_once(overrides: list[str]) -> int:
     """A single run (no -m) as Hydra.run does it -- compose (with the hydra node), the
     callbacks, hydra.core.utils.run_job -- but composed once: the check (config.validate)
@@ -324,7 +343,7 @@ def main(argv: list[str]) -> int:
     if launches and plain and not args.multirun and not args.experimental_rerun:
         return run_once(args.overrides)
     if launches:
-        problem = preflight(args.overrides, args.multirun)
+        problem = preflight(args.overrides, args.multirun) or app_config(args, plain)
         if problem:
             return fail(problem)
     sys.argv = [sys.argv[0], *argv]

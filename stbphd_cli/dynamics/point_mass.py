@@ -47,6 +47,8 @@ class PointMassParams:
     disturbance_freq_hz: List[float] = param(
         [0.1, 0.6],
         length=2,
+        gt=0,
+        le=1000,
         rule=lambda v: 0 < v[0] <= v[1] <= 1000,
         unit="Hz",
         allowed="[f_min, f_max] with 0 < f_min <= f_max <= 1000",
