@@ -79,5 +79,14 @@ def main(argv: list[str] | None = None) -> int:
     if argv[0] in ("-sc", "--shell-completion"):
         return complete(argv)
     if argv[0] in COMMANDS:
-        return command(argv[0]).main(argv[1:])
+        try:
+            return command(argv[0]).main(argv[1:])
+        except OSError as e:  # a full disk, a quota, a read-only or foreign directory
+            from stbphd_cli.io import write_failure
+
+            line = write_failure(e)
+            if line is None:
+                raise
+            print(f"stbphd: error: {line}", file=sys.stderr)
+            return 1
     return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")

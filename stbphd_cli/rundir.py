@@ -14,7 +14,6 @@ for, and nothing half-written left behind.
 
 from __future__ import annotations
 
-import errno
 import os
 import shutil
 from pathlib import Path
@@ -22,18 +21,7 @@ from pathlib import Path
 from omegaconf import DictConfig, open_dict
 
 from stbphd_cli import sweep
-from stbphd_cli.io import read_metadata
-
-# errors of the file system, not of the run: said in one line, no traceback
-WRITE_ERRNOS = {
-    errno.ENOSPC: "no space left on the device",
-    errno.EDQUOT: "disk quota exceeded",
-    errno.EFBIG: "file too large (a file-size limit: ulimit -f)",
-    errno.EACCES: "permission denied",
-    errno.EPERM: "operation not permitted",
-    errno.EROFS: "read-only file system",
-}
-
+from stbphd_cli.io import read_metadata, write_failure  # noqa: F401 (re-exported)
 
 PATH_KEYS = ("recording.path", "load")  # files a config names, relative to where it ran
 
@@ -184,27 +172,3 @@ class Created:
                 shutil.rmtree(p, ignore_errors=True)
             else:
                 p.unlink(missing_ok=True)
-
-
-def write_failure(exc: BaseException) -> str | None:
-    """A failed write for lack of space or permission (the exception or its causes), as
-    one line naming the path and the reason; None for any other exception."""
-    e: BaseException | None = exc
-    while e is not None:
-        if isinstance(e, OSError):
-            code = e.errno
-            text = str(e)
-            if code is None:  # pyarrow's OSError carries the errno only in its text
-                code = next((c for c in WRITE_ERRNOS if os.strerror(c) in text), None)
-            if code in WRITE_ERRNOS:
-                where = e.filename or _path_in(text) or "the run directory"
-                return f"{where}: cannot write: {WRITE_ERRNOS[code]}"
-        e = e.__cause__ or e.__context__
-    return None
-
-
-def _path_in(text: str) -> str | None:
-    for word in text.replace("'", " ").replace('"', " ").split():
-        if word.startswith("/") and len(word) > 1:
-            return word.rstrip(".,:;")
-    return None

@@ -102,7 +102,7 @@ def test_a_failed_run_removes_only_what_it_created(tmp_path):
         (OSError(errno.EACCES, "Permission denied", "/d/y"), "/d/y: cannot write: permission"),
         (
             OSError("Error writing bytes to file. Detail: [errno 28] No space left on device"),
-            "the run directory: cannot write: no space",  # pyarrow's: the errno in its text
+            "a file it writes: cannot write: no space",  # pyarrow's: the errno in its text
         ),
         (ValueError("no"), None),
     ],
