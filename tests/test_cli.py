@@ -90,7 +90,7 @@ def test_same_command_gives_identical_data(tmp_path):
         ("loss=abc", "loss=abc"),
         ("seed=-1", "seed=-1: must be an integer in [0, 2^63 - 1]"),
         ("engine=fast", "engine: no such option"),
-        ("chunk=0", "chunk=0: must be >= 1"),
+        ("chunk=0", "chunk=0: must be in [1, 65536]"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_run_dir(tmp_path, arg, needle):
