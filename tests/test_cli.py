@@ -90,7 +90,7 @@ def test_same_command_gives_identical_data(tmp_path):
         ("loss=abc", "loss=abc"),
         ("seed=-1", "seed=-1: must be >= 0"),
         ("engine=fast", "engine: no such option"),
-        ("chunk=0", "chunk=0: must be >= 1"),
+        ("chunk=0", "chunk=0: must be in [1, 65536]"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_run_dir(tmp_path, arg, needle):
@@ -175,6 +175,7 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
             "progress=false",
             "meat=pork_5_25",
             "filter=kf",
+            "tag=table5",  # the report writes a paper table only where its experiment's runs are
         ],
         cwd=work,
         capture_output=True,

@@ -190,7 +190,7 @@ def test_ellipsoid_axes_rebuild_the_covariance():
 def test_tilt_quaternions_are_the_dynamics_tilt():
     from scipy.spatial.transform import Rotation
 
-    from stbphd_cli.dynamics.point_mass import tilt_matrix
+    from stbphd_cli.dynamics import tilt_matrix
 
     tilt = np.array([[10.0, -25.0], [0.0, 0.0], [-3.0, 7.5]])
     R = Rotation.from_quat(tilt_quaternions(tilt)).as_matrix()

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from stbphd_cli.pipeline import prepare, resolve
 from stbphd_cli.plugins import load_plugins
 from stbphd_cli.registry import DROPOUT, FILTERS
 from stbphd_cli.run import job_keys, run_job
@@ -13,27 +14,32 @@ from stbphd_cli.run import job_keys, run_job
 load_plugins()
 
 
+def keys(cfg) -> dict:
+    """The key columns of the job `cfg` composes."""
+    return job_keys(cfg, prepare(resolve(cfg)))
+
+
 @pytest.mark.parametrize("name", FILTERS.names())
 def test_gamma_is_the_filters_own(make_cfg, name):
     """Catches a label copied from the `gamma` shorthand: a filter without a gamma is NaN,
     one with a gamma carries its own value, also when it is set on the group."""
     cfg = make_cfg(f"filter={name}", "gamma=0.4")
-    keys = job_keys(cfg, 0)
+    got = keys(cfg)
     if "gamma" in cfg.filter:
-        assert keys["gamma"] == 0.4
-        assert job_keys(make_cfg(f"filter={name}", "filter.gamma=0.3"), 0)["gamma"] == 0.3
+        assert got["gamma"] == 0.4
+        assert keys(make_cfg(f"filter={name}", "filter.gamma=0.3"))["gamma"] == 0.3
     else:
-        assert math.isnan(keys["gamma"])
+        assert math.isnan(got["gamma"])
 
 
 @pytest.mark.parametrize("name", DROPOUT.names())
 def test_loss_is_the_stationary_loss_of_the_scenario_that_ran(make_cfg, name):
     """Catches a label copied from the `loss` shorthand: `none` loses nothing whatever the
     shorthand says; a rate set on the group (dropout.rate) is what labels the rows."""
-    keys = job_keys(make_cfg(f"dropout={name}", "loss=0.1"), 0)
-    assert keys["loss"] == (0.0 if name == "none" else 0.1)
-    keys = job_keys(make_cfg(f"dropout={name}", "dropout.rate=0.2"), 0)
-    assert keys["loss"] == (0.0 if name == "none" else 0.2)
+    got = keys(make_cfg(f"dropout={name}", "loss=0.1"))
+    assert got["loss"] == pytest.approx(0.0 if name == "none" else 0.1, rel=1e-12)
+    got = keys(make_cfg(f"dropout={name}", "dropout.rate=0.2"))
+    assert got["loss"] == pytest.approx(0.0 if name == "none" else 0.2, rel=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -48,7 +54,7 @@ def test_loss_is_the_stationary_loss_of_the_scenario_that_ran(make_cfg, name):
 )
 def test_mass_is_the_mass_the_run_used(make_cfg, overrides, mass):
     """Catches a label that is NaN or the shorthand when the mass came from elsewhere."""
-    assert job_keys(make_cfg(*overrides), 0)["mass"] == pytest.approx(mass, rel=1e-15)
+    assert keys(make_cfg(*overrides))["mass"] == pytest.approx(mass, rel=1e-15)
 
 
 @pytest.mark.parametrize("name, burst", [("bernoulli", "1"), ("burst", "6")])
@@ -66,7 +72,7 @@ def test_the_loss_label_is_what_was_lost(make_cfg, tmp_path, name, burst):
         "progress=false",
     )
     s = run_job(cfg, tmp_path)
-    assert s["loss"].iloc[0] == 0.12
+    assert s["loss"].iloc[0] == pytest.approx(0.12, rel=1e-12)  # the realised stationary rate
     assert s["loss_fraction"].iloc[0] == pytest.approx(0.12, abs=0.04)
     none = run_job(
         make_cfg("filter=kf", "dropout=none", "loss=0.3", "trials=1", "progress=false"),

@@ -149,7 +149,7 @@ def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
     )
     expect_avail = exact | (inside & (gap < 1.5 * 0.05))
     np.testing.assert_array_equal(meas.available, expect_avail)
-    assert meas.available.mean() > 0.9  # interpolated, not dropped
+    assert meas.available.sum() >= len(raw) - 5  # interpolated, not dropped (rows were lost too)
     for j, col in enumerate(("fx", "fy", "fz")):
         want = np.interp(grid, t_raw, raw[col].to_numpy())
         np.testing.assert_allclose(meas.force[meas.available, j], want[meas.available], rtol=1e-12)

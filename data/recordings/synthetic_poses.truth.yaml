@@ -2,9 +2,9 @@
 # the same (unbiased) F/T sensor (scripts/make_sample_recordings.py)
 mass_kg: 29.25
 cog_m:
-- 0.0032
-- 0.0134
-- -0.0312
+- 0.0009
+- -0.0063
+- -0.0373
 force_bias_n:
 - 0.0
 - 0.0

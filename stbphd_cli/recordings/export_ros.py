@@ -173,7 +173,7 @@ def finite_rows(a: np.ndarray) -> np.ndarray:
 
 def tilt_quaternions(tilt_deg: np.ndarray) -> np.ndarray:
     """(N, 4) quaternions (x, y, z, w) of the gripper tilt (N, 2) deg: R = R_x(a) R_y(b), as
-    dynamics.point_mass.tilt_matrix (intrinsic x-y angles)."""
+    dynamics.tilt_matrix (intrinsic x-y angles)."""
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_euler("XY", np.nan_to_num(tilt_deg), degrees=True).as_quat()

@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 4950000000
-    message_count: 1091
+    message_count: 1087
     path: synthetic_grasp_bag.mcap
     starting_time:
       nanoseconds_since_epoch: 50000000
-  message_count: 1091
+  message_count: 1087
   relative_file_paths:
   - synthetic_grasp_bag.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 50000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 97
+  - message_count: 95
     topic_metadata:
       name: /ft_sensor/wrench
       offered_qos_profiles: []
@@ -43,7 +43,7 @@ rosbag2_bagfile_information:
       type: tf2_msgs/msg/TFMessage
       type_description_hash: 
         RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
-  - message_count: 96
+  - message_count: 92
     topic_metadata:
       name: /cog
       offered_qos_profiles: []
@@ -67,7 +67,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PointStamped
       type_description_hash: 
         RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
-  - message_count: 99
+  - message_count: 100
     topic_metadata:
       name: /cog_estimate
       offered_qos_profiles: []
@@ -75,7 +75,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseWithCovarianceStamped
       type_description_hash: 
         RIHS01_26432f9803e43727d3c8f668d1fdb3c630f548af631e2f4e31382371bfea3b6e
-  - message_count: 99
+  - message_count: 100
     topic_metadata:
       name: /cog_error_cm
       offered_qos_profiles: []
