@@ -22,7 +22,7 @@ test: $(STAMP)
 # OpenBLAS's Sandybridge kernels and a fresh numba cache, so that a result which depends on
 # this machine's last bits fails here, not on a user's machine (tests/test_golden.py: exact
 # where the arithmetic identity matches, within a derived rounding bound elsewhere).
-NUMERICAL := tests/test_golden.py tests/test_controller.py tests/test_engine.py $(wildcard tests/test_pipeline.py)
+NUMERICAL := tests/test_golden.py tests/test_controller.py $(wildcard tests/test_pipeline.py)
 test-arith: $(STAMP)
 	tmp=$$(mktemp -d) && XDG_CACHE_HOME=$$tmp NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Sandybridge \
 	  $(BIN)/python -m pytest -q -p no:cacheprovider $(NUMERICAL); rc=$$?; rm -rf $$tmp; exit $$rc
@@ -38,9 +38,9 @@ docs-tables: $(STAMP)
 	$(BIN)/python scripts/docs_tables.py $(ARGS)
 
 bench: $(STAMP)
-	$(BIN)/python scripts/bench_filter.py
+	$(BIN)/python scripts/bench_kernels.py
 	$(BIN)/python scripts/bench_filters.py
-	$(BIN)/python scripts/bench_engine.py
+	$(BIN)/python scripts/bench_pipeline.py
 	$(BIN)/python scripts/bench_identify.py
 
 # Optional: CHOLMOD (scikit-sparse) for the 31^3 deformable body. Needs root for Debian's

@@ -22,8 +22,8 @@ from threadpoolctl import threadpool_limits
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
 from stbphd_cli.filters import run_filter
-from stbphd_cli.registry import FILTERS
 from stbphd_cli.pipeline.single import trial_inputs
+from stbphd_cli.registry import FILTERS
 
 
 def stream(clutter: float, name: str):

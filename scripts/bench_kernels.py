@@ -66,7 +66,9 @@ def main() -> None:
     ap.add_argument("--clutter", type=float, default=0.0)
     args = ap.parse_args()
     register_configs()
-    print("| filter | trials | wall s | CPU s | trial-steps/s (wall) | per CPU-s | particle-steps/s |")
+    print(
+        "| filter | trials | wall s | CPU s | trial-steps/s (wall) | per CPU-s | particle-steps/s |"
+    )
     print("|---|---|---|---|---|---|---|")
     for name in args.filters.split(","):
         B = args.trials or ENTRIES[name]

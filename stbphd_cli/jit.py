@@ -74,6 +74,10 @@ def threads() -> int:
 
 
 BLOCKS_PER_THREAD = 4
+# Work below this (s, estimated from the first block) runs on the calling thread: handing a
+# block to a pool thread costs ~20-50 us, more than a small block's work (one closed-loop
+# step of a Kalman filter over 100 trials is ~50 us in all).
+INLINE_S = 2e-3
 
 
 def on_threads(kernel, B: int, *args, timed: bool = False) -> np.ndarray | None:
@@ -82,15 +86,24 @@ def on_threads(kernel, B: int, *args, timed: bool = False) -> np.ndarray | None:
     trials' rows). Small blocks rather than one slice a thread: when another process holds
     a core, the thread sharing it takes fewer blocks instead of making the others wait.
     timed: one call per trial instead, each timed (perf_counter), returning the seconds of
-    every trial (B,) -- a trial's own time, whatever else ran in its chunk."""
+    every trial (B,) -- a trial's own time, whatever else ran in its chunk. The first block
+    runs on this thread; when it shows the whole to be below INLINE_S, so does the rest.
+    Which thread runs a trial never changes its numbers."""
     n = min(threads(), B)
     seconds = np.zeros(B) if timed else None
     if n <= 1:
         _run_block(kernel, 0, B, args, seconds)
         return seconds
     edges = np.unique(np.linspace(0, B, n * BLOCKS_PER_THREAD + 1).astype(np.int64))
-    blocks = zip(edges[:-1], edges[1:], strict=True)
-    jobs = [_pool(n).submit(_run_block, kernel, a, b, args, seconds) for a, b in blocks]
+    blocks = list(zip(edges[:-1], edges[1:], strict=True))
+    # the first block here, timed: if the whole would be small, the rest here as well
+    t0 = time.perf_counter()
+    _run_block(kernel, *blocks[0], args, seconds)
+    if (time.perf_counter() - t0) * len(blocks) < INLINE_S:
+        for a, b in blocks[1:]:
+            _run_block(kernel, a, b, args, seconds)
+        return seconds
+    jobs = [_pool(n).submit(_run_block, kernel, a, b, args, seconds) for a, b in blocks[1:]]
     for job in jobs:
         job.result()
     return seconds

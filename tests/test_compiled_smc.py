@@ -39,8 +39,8 @@ from stbphd_cli.filters.compiled.smc import (
     smc_normals,
     split,
 )
-from stbphd_cli.plugins import load_plugins
 from stbphd_cli.pipeline.single import trial_inputs
+from stbphd_cli.plugins import load_plugins
 from stbphd_cli.streams import MeasurementBatch, control_input
 
 load_plugins()

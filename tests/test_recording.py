@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 from test_cli import run_dirs, stbphd
 
+from stbphd_cli.pipeline.single import run_trial
 from stbphd_cli.recordings.export import bag_overrides, export
 from stbphd_cli.recordings.readers import COG, TRUE, wrench_cog
 from stbphd_cli.run import run_job
-from stbphd_cli.pipeline.single import run_trial
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "recordings"
 

@@ -320,7 +320,8 @@ def test_console_labels_are_the_column_names_they_show():
 
 def test_console_says_na_without_truth_and_times_per_trial():
     """A recording without truth: n/a (no ground truth) for every truth-based metric and
-    for success (never `0 ± 0`); batched trials' equal times print without a spread."""
+    for success (never `0 ± 0`); times are per trial, spread over the trials like every
+    metric (each trial is timed on its own, issue 24)."""
     from stbphd_cli.report.console import summary_table
 
     nan = np.full(5, np.nan)
@@ -336,13 +337,12 @@ def test_console_says_na_without_truth_and_times_per_trial():
     rows = dict(zip(cells(summary_table(df), 0), cells(summary_table(df), 1), strict=True))
     for c in ("ospa_pct", "success", "tc_time_s", "peak_moment_nm", "nees"):
         assert rows[c] == "n/a (no ground truth)", c
-    assert rows["comp_time_s"] == "0.000273 (chunk mean)" and "e-" not in rows["comp_time_s"]
+    assert rows["comp_time_s"].startswith("0.000273 ± 0") and "e-" not in rows["comp_time_s"]
     assert "±" in rows["loss_fraction"]
     assert "source=cell.csv" in summary_table(df).title
-    # two chunks: the spread is over the chunks
     two = summary_frame(comp_time_s=[1e-3, 1e-3, 1e-3, 2e-3, 2e-3])
     text = dict(zip(cells(summary_table(two), 0), cells(summary_table(two), 1), strict=True))
-    assert text["comp_time_s"] == "0.00140 ± 0.00071 (2 chunks)"
+    assert text["comp_time_s"] == "0.00140 ± 0.00055"  # the sd over the five trials
 
 
 def test_jobs_table_has_one_row_per_job(tmp_path):

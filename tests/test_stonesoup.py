@@ -29,7 +29,7 @@ def test_gm_phd_matches_stone_soup(make_cfg, clutter, cap_weights, tol):
     ov = ("loss=0", "filter.birth_weight=0", f"sensor.clutter_rate={clutter}")
     cfg = make_cfg("filter=gm_phd", "filter.extract=threshold", *ov)  # Vo & Ma's extraction
     i = trial_inputs(cfg, 0)
-    truth, meas, filt, model, m0, P0 = i.truth, i.meas, i.filt, i.model, i.m0, i.P0
+    meas, filt, model, m0, P0 = i.meas, i.filt, i.model, i.m0, i.P0
     ours = run_filter(filt, model, meas, m0, P0).est[:, 0]
     theirs = stonesoup_gm_phd(
         model,

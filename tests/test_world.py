@@ -208,8 +208,10 @@ def test_mass_sources(make_cfg):
 def test_told_force_variance_by_hand(make_cfg):
     """sigma_F^2 = sigma_n^2 / n + sigma_b^2 + (sigma_gain^2 + sigma_mass^2) (M g)^2 (datasheet),
     sigma_n^2 / n alone (none); the ideal world gives sigma_n^2 either way."""
-    ov = ("world.ft_rate_hz=500", "sensor.force_std=0.15", "sensor.force_bias_std=0.1",
-          "world.ft_gain_error=0.01", "world.mass_source=scale", "world.mass_error=0.005")  # fmt: skip
+    ov = (
+        *("world.ft_rate_hz=500", "sensor.force_std=0.15", "sensor.force_bias_std=0.1"),
+        *("world.ft_gain_error=0.01", "world.mass_source=scale", "world.mass_error=0.005"),
+    )
     job = prepare(resolve(make_cfg(*ov)))
     M = np.array([29.25])
     want = 0.15**2 / 25 + 0.1**2 + (0.01**2 + 0.005**2) * (29.25 * G) ** 2

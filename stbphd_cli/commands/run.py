@@ -76,6 +76,20 @@ def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
 
 
+def covering(jobs: list[list[str]]) -> list[list[str]]:
+    """The jobs, in order, that each bring an override value no earlier kept job had: every
+    value of every swept key is composed and validated at least once, in about the sum of
+    the keys' value counts rather than their product (composition costs ~0.15 s a job; a
+    combination of individually valid values that is invalid fails as that job)."""
+    seen: set[str] = set()
+    kept = []
+    for job in jobs:
+        if not seen.issuperset(job):
+            kept.append(job)
+            seen.update(job)
+    return kept
+
+
 def added_keys(overrides: list[str]) -> str | None:
     """`+key=value` / `++key=value` add keys the schema does not have (a typo the run
     would ignore, and a changed config hash): refused unless they are Hydra's own."""
@@ -121,7 +135,8 @@ def check_job(cfg) -> str | None:
 
 
 def preflight(overrides: list[str], multirun: bool) -> str | None:
-    """Compose and validate every job; the first problem as one line, or None. Sets
+    """Compose and validate every value a sweep takes (`covering`); the first problem as one
+    line, or None. Sets
     STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
     from hydra import compose, initialize_config_dir
     from hydra.errors import HydraException, MissingConfigException
@@ -136,7 +151,7 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
             jobs = job_overrides(overrides, multirun)
             os.environ[TOTAL_ENV] = str(len(jobs))
-            for job in jobs:
+            for job in covering(jobs):
                 try:
                     cfg = compose("config", overrides=job)
                     errors = validate(cfg)
@@ -218,6 +233,36 @@ def run_once(overrides: list[str]) -> int:
     return 0
 
 
+def compose_each_job_once() -> None:
+    """Hydra's sweeper composes every job to check the batch (Sweeper.validate_batch_is_legal)
+    and the basic launcher composes it again to run it, ~0.15 s each: keep the first
+    composition of a (master config, overrides) pair and hand out copies of it, with the
+    master's resolver cache as Hydra copies it. The same config either way (a composition
+    is a function of its overrides); the second use frees it."""
+    import copy
+
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from omegaconf import OmegaConf
+
+    original = ConfigLoaderImpl.load_sweep_config
+    if getattr(original, "shared", False):
+        return
+    kept: dict = {}
+
+    def load_sweep_config(self, master_config, sweep_overrides):
+        key = (id(master_config), tuple(sweep_overrides))
+        cfg = kept.pop(key, None)
+        if cfg is None:
+            cfg = original(self, master_config, sweep_overrides)
+            kept[key] = copy.deepcopy(cfg)
+            return cfg
+        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
+        return cfg
+
+    load_sweep_config.shared = True
+    ConfigLoaderImpl.load_sweep_config = load_sweep_config
+
+
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
@@ -239,6 +284,8 @@ def main(argv: list[str]) -> int:
         if problem:
             return fail(problem)
     sys.argv = [sys.argv[0], *argv]
+    if args.multirun:
+        compose_each_job_once()
     app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
     FAILED.clear()
     app()

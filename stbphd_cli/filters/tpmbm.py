@@ -378,7 +378,9 @@ class Tpmbm(ChunkFilter, TpmbmReference):
             for h in range(st.n_hyp[b])
         )
         J = st.n_ppp[b]
-        ppp = GaussianMixture(st.ppp_w[b, :J].copy(), st.ppp_m[b, :J].copy(), st.ppp_P[b, :J].copy())
+        ppp = GaussianMixture(
+            st.ppp_w[b, :J].copy(), st.ppp_m[b, :J].copy(), st.ppp_P[b, :J].copy()
+        )
         return TpmbmState(ppp, hyps, st.last_u[b].copy(), st.anchor[b].copy())
 
     def step(

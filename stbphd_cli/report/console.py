@@ -29,29 +29,13 @@ SHOWN = (  # column of summary.parquet, what it is (docs/metrics.md)
     ("success", "grasp success rate"),
     ("peak_moment_nm", "peak moment, N m"),
 )
-TIMES = ("comp_time_s", "comp_time_per_step_us")
 JOB_METRICS = ("ospa_pct", "mean_error_cm", "track_loss")
-CAPTION = (
-    "sd over trials (batched trials share their chunk's time: the sd of times is over "
-    "chunks); columns: docs/metrics.md"
-)
+CAPTION = "sd over trials (each trial's filter time is its own); columns: docs/metrics.md"
 
 
 def title(df: pd.DataFrame) -> str:
     """The job's key columns (filter, world, prediction, reading, mass, loss, source, ...)."""
     return " · ".join(describe(with_reading(df), keys=TITLE_KEYS))
-
-
-def time_cell(v: np.ndarray) -> str:
-    """A time per trial. Trials run batched share their chunk's time (its seconds over its
-    trials): a run of equal values is one chunk, and the spread is over chunks."""
-    chunks = v[np.r_[True, v[1:] != v[:-1]]]
-    if chunks.size == v.size:
-        return fmt_spread(float(v.mean()), float(v.std(ddof=1)))
-    if chunks.size == 1:
-        return f"{v.mean():.4g} (chunk mean)"
-    spread = fmt_spread(float(v.mean()), float(chunks.std(ddof=1)))
-    return f"{spread} ({chunks.size} chunks)"
 
 
 def cell(df: pd.DataFrame, column: str) -> tuple[str, int]:
@@ -63,8 +47,6 @@ def cell(df: pd.DataFrame, column: str) -> tuple[str, int]:
         return missing_reason(df, column), 0
     if v.size == 1:
         return f"{v[0]:.4g}", 1
-    if column in TIMES:
-        return time_cell(v), v.size
     return fmt_spread(float(v.mean()), float(v.std(ddof=1))), v.size
 
 

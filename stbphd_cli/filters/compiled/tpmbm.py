@@ -252,22 +252,45 @@ def tpmbm_advance(b0, b1, tau, st, inp, k, out):
         ll, gated = np.empty((NB, Mx)), np.empty((NB, Mx), dtype=np.bool_)
         # the PPP's prediction, gain terms and new Bernoullis
         qw, qm, qP = np.empty(C), np.empty((C, 6)), np.empty((C, 6, 6))
-        qS, qK, qld, qPu = np.empty((C, 3, 3)), np.empty((C, 6, 3)), np.empty(C), np.empty((C, 6, 6))
+        qS, qK, qld, qPu = (
+            np.empty((C, 3, 3)),
+            np.empty((C, 6, 3)),
+            np.empty(C),
+            np.empty((C, 6, 6)),
+        )
         lq, mij, tmp = np.empty(C), np.empty((C, 6)), np.empty(max(C, H))
         log_f, rn, mn, Pn = np.empty(Mx), np.empty(Mx), np.empty((Mx, 6)), np.empty((Mx, 6, 6))
         # enumeration and admission
-        c_lw, c_h, c_opt = np.empty(H), np.empty(H, dtype=np.int64), np.empty((H, NB), dtype=np.int64)
+        c_lw, c_h, c_opt = (
+            np.empty(H),
+            np.empty(H, dtype=np.int64),
+            np.empty((H, NB), dtype=np.int64),
+        )
         c_ord, used = np.empty(H, dtype=np.int64), np.empty(Mx, dtype=np.bool_)
-        j, choice, part = np.empty(NB, dtype=np.int64), np.empty(NB, dtype=np.int64), np.empty(NB + 1)
+        j, choice, part = (
+            np.empty(NB, dtype=np.int64),
+            np.empty(NB, dtype=np.int64),
+            np.empty(NB + 1),
+        )
         child_of, new_of = np.empty((NB, Mx + 1), dtype=np.int64), np.empty(Mx, dtype=np.int64)
         src, opt = np.empty(NB, dtype=np.int64), np.empty(NB, dtype=np.int64)
         mem_s, mem_o = np.empty(NB + Mx, dtype=np.int64), np.empty(NB + Mx, dtype=np.int64)
         mem_r = np.empty(NB + Mx)
-        lw2, nin2, slots2 = np.empty(H), np.empty(H, dtype=np.int64), np.empty((H, NB), dtype=np.int64)
+        lw2, nin2, slots2 = (
+            np.empty(H),
+            np.empty(H, dtype=np.int64),
+            np.empty((H, NB), dtype=np.int64),
+        )
         T, W = np.empty((3, 3, 3)), np.empty((3, 6, 6))
         y, Bu = np.empty(3), np.empty(6)
         er, es, order = np.empty(NB), np.empty(NB, dtype=np.int64), np.empty(NB, dtype=np.int64)
-        log_w, n_in, slots, last_u, anchor = st.log_w[b], st.n_in[b], st.slots[b], st.last_u[b], st.anchor[b]
+        log_w, n_in, slots, last_u, anchor = (
+            st.log_w[b],
+            st.n_in[b],
+            st.slots[b],
+            st.last_u[b],
+            st.anchor[b],
+        )
         n_hyp, n_pool, J = st.n_hyp[b], st.n_pool[b], st.n_ppp[b]
         for s in range(n_pool):  # the starting pool's last states, as the ring's step -1
             r[s] = st.r[b, s]
