@@ -66,9 +66,8 @@ def knob_overrides(path: str) -> list[str]:
 def knobs(trials: int, filt: str) -> None:
     base = scores(trials, f"filter={filt}")
     print(f"\n## Each knob alone on the ideal world ({filt}, N = {trials} paired trials)\n")
-    print(
-        f"ideal world: OSPA {np.mean(base['ospa_pct']):.1f} %, d̄ {np.mean(base['mean_error_cm']):.3f} cm\n"
-    )
+    ospa, dbar = np.mean(base["ospa_pct"]), np.mean(base["mean_error_cm"])
+    print(f"ideal world: OSPA {ospa:.1f} %, d̄ {dbar:.3f} cm\n")
     print("| knob | OSPA % | ΔOSPA points vs ideal | d̄ cm | Δd̄ cm vs ideal |")
     print("|---|---|---|---|---|")
     presets = sorted(glob.glob(os.path.join(config_dir(), "mismatch", "*.yaml")))
