@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-arith lint bench reproduce docs-tables cholmod clean
+.PHONY: run test test-slow test-arith lint bench reproduce docs-tables cholmod clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,8 +15,13 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/stbphd run $(ARGS)
 
+# The suite without the long end-to-end runs (marker `slow`: reproduce, launchers, kills,
+# the installed wheel), which `make test-slow` runs and CI runs after it.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
 # The numerical tests once more as another CPU computes (issue 23): numba's generic target,
 # OpenBLAS's Sandybridge kernels and a fresh numba cache, so that a result which depends on
