@@ -80,8 +80,26 @@ class ParquetChunks:
         os.close(fd)
         self.writer = None
         self.schema = None
+        self.pending = None  # the chunk being written on the writer thread
 
     def write(self, df: pd.DataFrame) -> None:
+        """Write `df` as the next row group on a writer thread (Parquet encoding releases the
+        GIL), so it overlaps the computation of the next chunk; one chunk in flight at most
+        (memory stays bounded), its error raised here or by close()."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.wait()
+        if not hasattr(self, "pool"):
+            self.pool = ThreadPoolExecutor(1, thread_name_prefix="stbphd-parquet")
+        self.pending = self.pool.submit(self._write, df)
+
+    def wait(self) -> None:
+        """Until the chunk in flight is written (its error, if any, raised)."""
+        if self.pending is not None:
+            pending, self.pending = self.pending, None
+            pending.result()
+
+    def _write(self, df: pd.DataFrame) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -96,7 +114,13 @@ class ParquetChunks:
             table = pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
         self.writer.write_table(table)
 
+    def _stop(self) -> None:
+        if hasattr(self, "pool"):
+            self.pool.shutdown()
+
     def close(self) -> Path:
+        self.wait()
+        self._stop()
         if self.writer is None:
             raise ValueError(f"{self.path}: no rows written")
         self.writer.close()
@@ -105,6 +129,11 @@ class ParquetChunks:
         return self.path
 
     def abort(self) -> None:
+        try:
+            self.wait()
+        except Exception:  # noqa: BLE001 -- aborting already: the file goes either way
+            pass
+        self._stop()
         if self.writer is not None:
             self.writer.close()
         Path(self.tmp).unlink(missing_ok=True)

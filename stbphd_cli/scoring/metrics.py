@@ -166,12 +166,15 @@ def summarize_batch(
     (B, N, 3). Steps whose truth is NaN (a recording without ground truth there) are not
     scored; with no truth at all every metric is NaN. The same numbers as the formulas
     above, step by step (scoring/kernels.py)."""
+    from stbphd_cli.jit import on_threads
     from stbphd_cli.scoring.kernels import trial_metrics
 
     B, N = n_est.shape
     err, o, g = np.empty((B, N)), np.full((B, N), np.nan), np.full((B, N), np.nan)
     out = np.empty((B, 7))
-    trial_metrics(
+    on_threads(
+        trial_metrics,
+        B,
         np.ascontiguousarray(est),
         np.ascontiguousarray(n_est, dtype=np.int64),
         np.ascontiguousarray(truth),
