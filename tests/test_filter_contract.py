@@ -167,6 +167,7 @@ def test_filter_specific_invariant_every_step(make_cfg, name, ov):
     [
         ("loss=0.2", "sensor.clutter_rate=1.0"),
         ("loss=0.5", "filter.kl_threshold=0", "filter.reference=one_step"),
+        ("loss=0.2", "filter.reference_anchor=posterior", "filter.reanchor_s=0.15"),
     ],
 )
 @pytest.mark.parametrize("name", [n for n in ALL if FILTERS.get(n).run is not FilterBase.run])

@@ -277,6 +277,8 @@ class GmPhd(ChunkFilter):
             pseudo=False,
             likelihood=False,
             reweight=False,
+            reanchor=False,
+            reanchor_s=0.0,
         )
         extra.update(stb)
         return PhdConstants(

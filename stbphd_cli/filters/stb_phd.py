@@ -20,6 +20,12 @@ docs/method.md; in short, per step t:
        P_j <- (I - K_j H) P_j (I - K_j H)^T + K_j R_t K_j^T     (Joseph: SPD for any gain)
    gamma = 0 gives K = 0 (compensation off); gamma = 1 gives H K = I, i.e. the estimate is
    moved onto the reference (full reliance on the dynamics model) with covariance R_t = R.
+8. The estimate is appended; the posterior is the next prior.
+9. `reference_anchor: posterior` (not in Algorithm 1; docs/method.md §5b): once
+   `reanchor_s` of stream time has passed since the last anchoring (0: every step), the
+   reference state restarts from the corrected posterior's heaviest mean [r, v], so its
+   dead reckoning never integrates the force noise for longer than reanchor_s.
+   `grasp` (the default) never re-anchors: the reference is dead-reckoned from the grasp.
 
 The readings of Algorithm 1 the paper leaves open (docs/method.md §5a), each an option:
 - `prediction: kinematic` -- the GM-PHD predicts with constant velocity; the physics enters
@@ -46,7 +52,7 @@ from numba import njit
 from stbphd_cli.fields import param
 from stbphd_cli.filters import ChunkFilter, StepOutput
 from stbphd_cli.filters.common import RfsParams
-from stbphd_cli.filters.compiled.phd import PhdConstants, phd_advance, phd_state
+from stbphd_cli.filters.compiled.phd import REANCHOR_TOL, PhdConstants, phd_advance, phd_state
 from stbphd_cli.filters.gaussian import (
     GaussianMixture,
     gain_terms,
@@ -63,6 +69,7 @@ from stbphd_cli.registry import FILTERS
 from stbphd_cli.units import from_cm2
 
 REFERENCES = ("dead_reckoning", "one_step")
+ANCHORS = ("grasp", "posterior")
 REFERENCE_INITS = ("prior", "known")
 COMPENSATIONS = ("pseudo_measurement", "likelihood", "both")
 
@@ -87,18 +94,34 @@ class StbPhdParams(RfsParams):
         doc="how R_t enters: a pseudo-measurement, the likelihood, or both",
     )
     reweight: bool = False  # scale component weights by their agreement with the reference
+    reference_anchor: str = param(
+        "grasp",
+        choices=ANCHORS,
+        doc="grasp: the dead-reckoned reference starts at the grasp and is never re-anchored "
+        "(Algorithm 1 as written; it drifts on long streams); posterior: it restarts from the "
+        "corrected posterior every reanchor_s (docs/method.md §5b)",
+    )
+    reanchor_s: float = param(
+        0.0,
+        ge=0,
+        le=3600,
+        unit="s",
+        doc="reference_anchor: posterior -- stream time between re-anchorings; 0: every step",
+    )
 
 
 @dataclass(frozen=True)
 class StbPhdState:
     """phd: the GM-PHD state; ref: reference state [r, v] (6,); R_t (3, 3); resid (W, 3) a
-    ring buffer of the last residuals e_i; n: how many residuals were ever written."""
+    ring buffer of the last residuals e_i; n: how many residuals were ever written; since:
+    the stream time (s) since the reference was last anchored (reference_anchor: posterior)."""
 
     phd: PhdState
     ref: np.ndarray
     R_t: np.ndarray
     resid: np.ndarray
     n: int
+    since: float = 0.0
 
 
 @njit(cache=True)
@@ -141,6 +164,9 @@ class StbKernel(NamedTuple):
     pseudo: bool  # correct the posterior with the reference as a pseudo-measurement
     likelihood: bool  # R_t replaces R in the update's likelihood
     reweight: bool
+    reanchor: bool  # reference_anchor: posterior
+    reanchor_s: float
+    tau: float  # the step (s): k.F's
 
 
 @njit(cache=True)
@@ -158,16 +184,19 @@ def agreement_reweight(w, m, P, r_ref, R_t, H, gamma):
 
 
 @njit(cache=True)
-def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
-    """One STB-PHD step (the module docstring's 1-8), compiled; `k` a PhdKernel, `sk` a
-    StbKernel. Returns (w, m, P, held control, anchor, reference (6,), R_t, residual ring,
-    n, D_KL, whether the compensation fired)."""
+def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, since, u, have_u, Z, k, sk):
+    """One STB-PHD step (the module docstring's 1-8, and 9 with reference_anchor:
+    posterior), compiled; `k` a PhdKernel, `sk` a StbKernel. Returns (w, m, P, held control,
+    anchor, reference (6,) as this step tested it, the reference the next step advances,
+    R_t, residual ring, n, since, D_KL, whether the compensation fired)."""
     base = m[np.argmax(w)].copy() if (sk.one_step and w.shape[0]) else ref
     R_lik = R_t if sk.likelihood else k.R
     w, m, P, last_u, anchor = phd_step(w, m, P, last_u, anchor, u, have_u, Z, k, R_lik)
     ref = mv(k.F, base) + mv(sk.G, last_u)  # last_u: this step's control, held if lost
+    if sk.reanchor:
+        since += sk.tau
     if w.shape[0] == 0:
-        return w, m, P, last_u, anchor, ref, R_t, resid, n, np.nan, False
+        return w, m, P, last_u, anchor, ref, ref, R_t, resid, n, since, np.nan, False
     j = np.argmax(w)
     m_pre = m[j, :3].copy()
     kl = gaussian_kl(m_pre, P[j, :3, :3].copy(), ref[:3].copy(), k.R)
@@ -183,7 +212,10 @@ def stb_step(w, m, P, last_u, anchor, ref, R_t, resid, n, u, have_u, Z, k, sk):
             w, m, P = agreement_reweight(w, m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
         if sk.pseudo:
             m, P = compensate(m, P, ref[:3].copy(), R_t, k.H, sk.gamma)
-    return w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire
+    nxt = ref
+    if sk.reanchor and since >= sk.reanchor_s - REANCHOR_TOL:  # 9. restart from the posterior
+        nxt, since = m[np.argmax(w)].copy(), 0.0
+    return w, m, P, last_u, anchor, ref, nxt, R_t, resid, n, since, kl, fire
 
 
 @FILTERS.register("stb_phd")
@@ -201,6 +233,8 @@ class StbPhd(ChunkFilter):
     known_start: bool
     compensation: str
     reweight: bool
+    reanchor: bool = False  # reference_anchor: posterior
+    reanchor_s: float = 0.0
 
     @classmethod
     def build(cls, p, model: LinearModel) -> "StbPhd":
@@ -214,6 +248,8 @@ class StbPhd(ChunkFilter):
             p.reference_init == "known",
             str(p.compensation),
             bool(p.reweight),
+            p.reference_anchor == "posterior",
+            float(p.reanchor_s),
         )
 
     @property
@@ -228,6 +264,9 @@ class StbPhd(ChunkFilter):
             self.compensation != "likelihood",
             self.compensation != "pseudo_measurement",
             self.reweight,
+            self.reanchor,
+            self.reanchor_s,
+            self.phd.model.tau,
         )
 
     def init(
@@ -245,7 +284,7 @@ class StbPhd(ChunkFilter):
         self, s: StbPhdState, u: np.ndarray | None, Z: np.ndarray
     ) -> tuple[StbPhdState, StepOutput]:
         p, gm = s.phd, s.phd.gm
-        w, m, P, last_u, anchor, ref, R_t, resid, n, kl, fire = stb_step(
+        w, m, P, last_u, anchor, ref, nxt, R_t, resid, n, since, kl, fire = stb_step(
             gm.weights,
             gm.means,
             gm.covs,
@@ -255,6 +294,7 @@ class StbPhd(ChunkFilter):
             s.R_t,
             s.resid,
             s.n,
+            s.since,
             NO_U if u is None else u,
             u is not None,
             Z,
@@ -263,7 +303,7 @@ class StbPhd(ChunkFilter):
         )
         gm = GaussianMixture(w, m, P)
         est, cov = self.phd.estimate(gm)
-        state = StbPhdState(PhdState(gm, last_u, anchor), ref, R_t, resid, n)
+        state = StbPhdState(PhdState(gm, last_u, anchor), nxt, R_t, resid, n, since)
         return state, StepOutput(est, cov, kl, fire, ref[:3])
 
     @property
@@ -290,6 +330,8 @@ class StbPhd(ChunkFilter):
             pseudo=self.compensation != "likelihood",
             likelihood=self.compensation != "pseudo_measurement",
             reweight=self.reweight,
+            reanchor=self.reanchor,
+            reanchor_s=self.reanchor_s,
         )
 
     def reference_start(self, m0: np.ndarray) -> np.ndarray:

@@ -34,6 +34,10 @@ from stbphd_cli.filters.compiled.algebra import (
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
 from stbphd_cli.jit import inner
 
+# reference_anchor: posterior re-anchors once reanchor_s of stream time has passed, to within
+# this (s): steps of tau summed to reanchor_s fall short of it by rounding (10 x 0.01 < 0.1).
+REANCHOR_TOL = 1e-9
+
 
 class PhdConstants(NamedTuple):
     """The constants of a GM-PHD / STB-PHD stream (gm_phd.GmPhd, stb_phd.StbPhd)."""
@@ -58,6 +62,8 @@ class PhdConstants(NamedTuple):
     pseudo: bool
     likelihood: bool
     reweight: bool
+    reanchor: bool  # reference_anchor: posterior -- the reference restarts from the posterior
+    reanchor_s: float  # ... every reanchor_s seconds of stream (0: every step)
     max_weight: bool  # extraction: the heaviest component always, else those above `extract`
 
 
@@ -65,7 +71,8 @@ class PhdState(NamedTuple):
     """Per trial (leading axis B): J (B,) components in use; w (B, C), m (B, C, 6), P (B, C,
     6, 6) the posterior mixture, C = cap + 1; last_u (B, 3) the held control; anchor (B, 6);
     ref (B, 6) STB-PHD's reference state; R_t (B, 3, 3); resid (B, window, 3) the residual
-    ring and n_res (B,) how many were ever written; status (B,) 0 or NOT_PD."""
+    ring and n_res (B,) how many were ever written; since (B,) the stream time (s) since the
+    reference was last anchored (reference_anchor: posterior); status (B,) 0 or NOT_PD."""
 
     J: np.ndarray
     w: np.ndarray
@@ -77,6 +84,7 @@ class PhdState(NamedTuple):
     R_t: np.ndarray
     resid: np.ndarray
     n_res: np.ndarray
+    since: np.ndarray
     status: np.ndarray
 
 
@@ -98,6 +106,7 @@ def phd_state(m0: np.ndarray, P0: np.ndarray, ref0: np.ndarray, k: PhdConstants)
         np.broadcast_to(k.R, (B, 3, 3)).copy(),
         np.zeros((B, max(1, k.window), 3)),
         np.zeros(B, dtype=np.int64),
+        np.zeros(B),
         np.zeros(B, dtype=np.int64),
     )
 
@@ -359,6 +368,7 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
         )
         J = st.J[b]
         n_res = st.n_res[b]
+        since = st.since[b]
         process_noise(inp.noise[b, 0], inp.noise[b, 1], g_pos, g_vel, Q[0], Q_lost[0])
         for t in range(T_steps):
             have_u = inp.avail[b, t]
@@ -458,6 +468,13 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         ):
                             st.status[b] = NOT_PD
                             break
+                if k.reanchor:  # restart the dead reckoning from the corrected posterior
+                    since += tau
+                    if J > 0 and since >= k.reanchor_s - REANCHOR_TOL:
+                        j = np.argmax(w[:J])
+                        for a in range(6):
+                            ref[a] = m[j, a]
+                        since = 0.0
             # gm_phd.GmPhd.estimate: the heaviest, or the components above the threshold
             n = 0
             for j in range(J):
@@ -473,3 +490,4 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         out.est_cov[b, t, a, c] = P[0, a, c]
         st.J[b] = J
         st.n_res[b] = n_res
+        st.since[b] = since
