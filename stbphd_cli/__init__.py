@@ -37,3 +37,14 @@ if "NUMBA_CACHE_DIR" not in os.environ:
         os.chmod(os.environ["NUMBA_CACHE_DIR"], 0o700)
     except OSError:
         pass
+
+
+def __getattr__(name: str):
+    """`from stbphd_cli import Tracker, Estimate`: the online API (docs/online.md), imported
+    on first use so that `import stbphd_cli.cli` (and `stbphd --help`) does not load numpy,
+    numba or the filters."""
+    if name in ("Tracker", "Estimate"):
+        import importlib
+
+        return getattr(importlib.import_module("stbphd_cli.online"), name)
+    raise AttributeError(f"module 'stbphd_cli' has no attribute {name!r}")

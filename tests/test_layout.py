@@ -64,6 +64,7 @@ BASE = {
     "stbphd_cli.threads",
     "stbphd_cli.machine",
     "stbphd_cli.draws",
+    "stbphd_cli.resources",
 }
 TOP = {
     "stbphd_cli.identify",
@@ -104,6 +105,11 @@ def allowed(name: str) -> set[str] | None:
         return {"stbphd_cli.io", "stbphd_cli.units", "stbphd_cli"} | sub("stbphd_cli.report")
     if name.startswith("stbphd_cli.commands"):  # the CLI's commands sit on top
         return None
+    if name.startswith("stbphd_cli.online"):  # the Tracker: the pipeline's parts, per update
+        below = BASE | {"stbphd_cli.config", "stbphd_cli.plugins", "stbphd_cli.identify"}
+        for layer in ("filters", "sim", "dynamics", "scoring", "recordings", "pipeline", "online"):
+            below |= sub(f"stbphd_cli.{layer}")
+        return below
     if name.startswith("stbphd_cli.pipeline"):  # the one driver: everything but the top
         below = BASE | {"stbphd_cli.results", "stbphd_cli.config", "stbphd_cli.plugins"}
         for layer in ("filters", "sim", "dynamics", "scoring", "recordings", "pipeline"):
