@@ -62,7 +62,9 @@ def replay(trk, rec, realtime: bool = False) -> dict:
     for k in range(n):
         t = float(rec.t[k])
         force = meas.force[k] if meas.available[k] else None
-        cog = meas.obs[k, : meas.n_obs[k]] if meas.n_obs[k] else None
+        # a step whose F/T sample arrived had its camera frame, seen or not (the run's
+        # missed detection); a lost step has neither
+        cog = meas.obs[k, : meas.n_obs[k]] if meas.available[k] else None
         if realtime:
             time.sleep(max(0.0, (t - t_first) - (time.perf_counter() - start)))
         t0 = time.perf_counter_ns()

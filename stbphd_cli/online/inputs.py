@@ -56,17 +56,20 @@ def vec3(x: Any, name: str, finite: bool = True) -> tuple[float, float, float]:
 
 
 def observations(x: Any) -> tuple[tuple[float, float, float], ...]:
-    """cog_m as a tuple of finite (x, y, z): shape (3,), one frame, or (M, 3)."""
+    """cog_m as a tuple of finite (x, y, z): shape (3,), one observation, or (M, 3), M
+    observations of one frame (M = 0: a frame that saw nothing, a missed detection)."""
     if type(x) is np.ndarray and x.shape == (3,) and x.dtype.kind == "f":  # the fast path
         a, b, c = x.tolist()
         if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
             return ((a, b, c),)
     a = x if isinstance(x, np.ndarray) else np.asarray(x, dtype=object)
+    if a.ndim == 2 and a.shape[0] == 0 or (a.ndim == 1 and a.size == 0):
+        a = np.zeros((0, 3)) if a.ndim == 1 else a
     if a.ndim != 2:
         return (vec3(x, "cog_m"),)
-    if a.shape[1] != 3 or not 1 <= a.shape[0] <= MAX_OBS:
+    if a.shape[1] != 3 or not 0 <= a.shape[0] <= MAX_OBS:
         raise ValueError(
-            f"cog_m: expected shape (3,) or (M, 3), 1 <= M <= {MAX_OBS}; got {a.shape}"
+            f"cog_m: expected shape (3,) or (M, 3), 0 <= M <= {MAX_OBS}; got {a.shape}"
         )
     return tuple(vec3(r, "cog_m") for r in a.tolist())
 

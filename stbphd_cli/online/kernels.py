@@ -13,7 +13,8 @@ The glue (the recordings' conventions, recordings/orientation.py: wrench_in_worl
 An update without a (finite) force but with a camera frame holds the last control and adds
 the lost step's inflation to its prediction (noise [q + q_miss, q_miss]: Q + Q_miss) before
 the frame updates it; without either it is a lost step (the kernel's own: held control,
-Q + Q_miss, no update).
+Q + Q_miss, no update). An update without a camera frame runs with the filter's constants
+for p_D = 0 (Tracker: no frame is no detection test, not a missed detection).
 
 Glue constants g (GLUE,): mass M (kg), gravity (3), force_sign, b_F (3), wrench_frame (0
 sensor, 1 world), the fixed R_ws (9, row-major), q, q_miss. The result res (RES,): position
@@ -43,7 +44,9 @@ POS, VEL, COV, REF, KL, FIRED, N_EST, VALID, USED = 0, 3, 6, 42, 45, 46, 47, 48,
 @inner
 def load_step(last_u, inp, out, g, fx, fy, fz, have_f, qx, qy, qz, qw, have_q, cx, cy, cz, n_obs):
     """One update's inputs into the one-step chunk `inp` (module docstring), `out` reset
-    (a one-step call writes only what its step has). Returns whether the force was used."""
+    (a one-step call writes only what its step has); n_obs -1: no camera frame, 0: a frame
+    that saw nothing, else its observations (the first cx, cy, cz, the others already in
+    inp.obs). Returns whether the force was used."""
     used = have_f and np.isfinite(fx) and np.isfinite(fy) and np.isfinite(fz)
     if used:
         if have_q:  # scipy's Rotation.from_quat(q).as_matrix() of the normalised q
@@ -72,17 +75,17 @@ def load_step(last_u, inp, out, g, fx, fy, fz, have_f, qx, qy, qz, qw, have_q, c
         inp.u[0, 0, 1] = F1 / M + g[2]
         inp.u[0, 0, 2] = F2 / M + g[3]
         inp.noise[0, 0] = g[18]
-    elif n_obs > 0:  # a camera frame without a force sample: the held control, inflated
+    elif n_obs >= 0:  # a camera frame without a force sample: the held control, inflated
         for i in range(3):
             inp.u[0, 0, i] = last_u[0, i]
         inp.noise[0, 0] = g[18] + g[19]
     else:
         inp.noise[0, 0] = g[18]
     inp.noise[0, 1] = g[19]
-    avail = used or n_obs > 0
+    avail = used or n_obs >= 0
     inp.avail[0, 0] = avail
     inp.off[0, 0] = 0
-    inp.off[0, 1] = n_obs if avail else 0
+    inp.off[0, 1] = max(n_obs, 0) if avail else 0
     if n_obs > 0:
         inp.obs[0, 0], inp.obs[0, 1], inp.obs[0, 2] = cx, cy, cz
     out.n_est[0, 0] = 0

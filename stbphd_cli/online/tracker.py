@@ -116,6 +116,9 @@ class Tracker:
             )
         self.setup, self.buffer_s = setup, buffer_s
         self._update_fn, self._k = UPDATES[kernel], setup.filt.constants()
+        # no camera frame in an update: no detection test (p_D = 0), not a missed detection
+        fields = getattr(self._k, "_fields", ())
+        self._k_noframe = self._k._replace(p_detect=0.0) if "p_detect" in fields else self._k
         st = setup.filt.initial_state(np.zeros((1, 6)), setup.P0, setup.seeds)
         self._buf, self._st = pack(st)
         self._inp = ChunkInputs(
@@ -233,7 +236,7 @@ class Tracker:
     def _first(self, t: float, c) -> Estimate:
         """Before initialisation: the first update with cog_m starts the state at its time
         (a late first frame too: nothing before it was used)."""
-        if c is None:
+        if not c:  # no frame, or a frame that saw nothing
             if t < self._seen:
                 raise ValueError(f"t_s={t!r}: before the previous update ({self._seen!r} s)")
             self._seen = t
@@ -247,12 +250,13 @@ class Tracker:
 
     def _step(self, t: float, f, q, c) -> None:
         """One kernel step from the state's time to t with the update's inputs."""
-        n, (cx, cy, cz) = (0, NO3) if c is None else (len(c), c[0])
+        n, (cx, cy, cz) = (-1, NO3) if c is None else (len(c), c[0] if c else NO3)
         for i in range(1, n):
             self._inp.obs[i] = c[i]
         fx, fy, fz = NO3 if f is None else f
         qx, qy, qz, qw = NO4 if q is None else q
-        args = (t - self._t, self._st, self._inp, self._k, self._out, self._g, self._res,
+        k = self._k_noframe if c is None else self._k
+        args = (t - self._t, self._st, self._inp, k, self._out, self._g, self._res,
                 fx, fy, fz, f is not None, qx, qy, qz, qw, q is not None,
                 cx, cy, cz, n)  # fmt: skip
         if self._call is None:
@@ -281,14 +285,14 @@ class Tracker:
                 f"t_s={t!r}: the camera frame is {self._t - t:.6g} s older than the last "
                 f"update, beyond buffer_s={self.buffer_s:g} s"
             )
+        same = [r for r in self._history.records if r[0] == t]
+        if same and len(same[0][3] or ()) + len(c) > MAX_OBS:
+            raise ValueError(f"cog_m: more than {MAX_OBS} camera observations at t_s={t!r}")
         t_snap, replay = self._history.rewind(t)
         j = next((k for k, r in enumerate(replay) if r[0] >= t), len(replay))
         if j < len(replay) and replay[j][0] == t:
             tr, f, q, c0 = replay[j]
-            c = (c0 or ()) + c
-            if len(c) > MAX_OBS:
-                raise ValueError(f"cog_m: more than {MAX_OBS} camera frames at t_s={t!r}")
-            replay[j] = (tr, f, q, c)
+            replay[j] = (tr, f, q, (c0 or ()) + c)
         else:
             replay.insert(j, (t, None, None, c))
         self._t = t_snap
