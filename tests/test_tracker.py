@@ -384,3 +384,14 @@ def test_import_stbphd_cli_cli_does_not_load_the_tracker():
     code = "import sys, stbphd_cli.cli; print('numpy' in sys.modules, 'stbphd_cli.online' in sys.modules)"  # noqa: E501
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["False", "False"], r.stderr
+
+
+def test_the_loop_in_docs_online_runs(capsys):
+    """docs/online.md's 30-line loop, as printed there."""
+    import re
+
+    text = (SAMPLE.parents[2] / "docs" / "online.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", text, re.S)[0]
+    assert len(code.splitlines()) <= 32
+    exec(compile(code, "docs/online.md", "exec"), {})
+    assert "CoG [0.25" in capsys.readouterr().out

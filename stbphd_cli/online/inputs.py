@@ -110,6 +110,7 @@ class History:
         self.records: deque = deque()
         self.snaps: deque = deque()
         self.dropped = 0
+        self.oldest = 0  # records ever added before the oldest snapshot
         self.count = 0
 
     def add(self, rec: tuple) -> None:
@@ -119,8 +120,10 @@ class History:
         self.count += 1
         if self.count % SNAPSHOT_EVERY == 0:
             self.snapshot(rec[0])
-        for _ in range(2):
-            if self.dropped < self.snaps[0][1]:
+        if self.dropped < self.oldest:
+            self.records.popleft()
+            self.dropped += 1
+            if self.dropped < self.oldest:
                 self.records.popleft()
                 self.dropped += 1
 
@@ -132,6 +135,7 @@ class History:
         horizon = t - self.buffer_s
         while len(self.snaps) > 1 and self.snaps[1][0] < horizon:
             self.spare.append(self.snaps.popleft()[2])
+        self.oldest = self.snaps[0][1]  # records before it are dropped, two an update
 
     def rewind(self, t: float) -> tuple[float, list]:
         """Restore the newest snapshot before t into buf: (its time, the records after it,
@@ -161,3 +165,4 @@ class History:
         buf, records, snaps, self.dropped, self.count = saved
         np.copyto(self.buf, buf)
         self.records, self.snaps = deque(records), deque(snaps)
+        self.oldest = self.snaps[0][1] if self.snaps else 0

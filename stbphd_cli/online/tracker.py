@@ -191,6 +191,11 @@ class Tracker:
         finally:
             self._history.restore(saved[0])
             self._t, self._seen = saved[1:]
+        if self._t is not None:  # one more step on the real state, undone: its memory warm
+            t = self._t
+            self._step(t + 1e-3, (0.0, 0.0, float(self._g[0]) * 9.81), None, None)
+            self._history.restore(saved[0])
+            self._t = t
         return time.perf_counter() - t0
 
     # --- the update -----------------------------------------------------------------------
