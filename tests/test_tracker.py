@@ -261,6 +261,10 @@ def test_every_filter_through_the_interface_is_its_chunk_kernel(name):
             assert np.linalg.eigvalsh(C).min() > -1e-15 * np.abs(C).max()
             assert np.isfinite(e.velocity_m_s).all()
     assert sum(e.valid for e in ests) > 0.9 * n
+    for k in range(n, n + 40):  # updates without a frame (p_D = 0 for the step), a few with
+        e = trk.update((k + 1) * tau, force_n=F[k - n], cog_m=Z[k - n] if k % 8 == 0 else None)
+        assert e.valid and np.isfinite(e.position_m).all() and np.isfinite(e.covariance).all()
+    assert np.linalg.norm(e.position_m - X0[:3]) < 0.02
 
 
 def test_every_kernel_driver_releases_the_gil():

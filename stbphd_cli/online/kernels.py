@@ -25,7 +25,8 @@ force used -- NaN where a filter has none.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
 
 from stbphd_cli.filters.compiled.kf import kf_advance
 from stbphd_cli.filters.compiled.lmb import lmb_advance
@@ -190,57 +191,88 @@ def read_smc(st, k, out, res, used, C):
 
 
 # --- one update per kernel: glue, the kernel over one step, the estimate ---------------------
-# (a compiled function cannot take another as an argument and stay in numba's on-disk cache,
-# so each kernel has its own three-line driver)
+# The persistent arrays travel in one StructRef (a pointer to unbox, ~0.4 us a call, where
+# the named tuples' 40-odd arrays cost ~2 us). A compiled function cannot take another as an
+# argument and stay in numba's on-disk cache, so each kernel has its own short driver.
+
+
+@structref.register
+class OnlineType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Online(structref.StructRefProxy):
+    """What an update works on: the kernel's state, one-step inputs and outputs, its
+    constants (`consts`; `noframe` the same for p_D = 0), the glue constants and the result
+    (module docstring) -- the Tracker's own arrays, shared, not copied."""
+
+    def __new__(cls, state, inputs, consts, noframe, outputs, glue, res):
+        return structref.StructRefProxy.__new__(
+            cls, state, inputs, consts, noframe, outputs, glue, res
+        )
+
+
+structref.define_proxy(
+    Online, OnlineType, ["state", "inputs", "consts", "noframe", "outputs", "glue", "res"]
+)
+
+
+@inner
+def prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    """load_step on the context; the constants of the step (a frame or none)."""
+    used = load_step(c.state.last_u, c.inputs, c.outputs, c.glue, fx, fy, fz, hf, qx, qy, qz,
+                     qw, hq, cx, cy, cz, n)  # fmt: skip
+    return used, (c.consts if n >= 0 else c.noframe)
 
 
 @njit(cache=True, nogil=True)
-def phd_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    phd_advance(0, 1, tau, st, inp, k, out)
-    read_mixture(st, out, res, used)
+def phd_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    phd_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_mixture(c.state, c.outputs, c.res, used)
 
 
 @njit(cache=True, nogil=True)
-def phd_ha_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    phd_ha_advance(0, 1, tau, st, inp, k, out)
-    read_mixture(st, out, res, used)
+def phd_ha_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    phd_ha_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_mixture(c.state, c.outputs, c.res, used)
 
 
 @njit(cache=True, nogil=True)
-def kf_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    kf_advance(0, 1, tau, st, inp, k, out)
-    read_gaussian(st, out, res, used)
+def kf_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    kf_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_gaussian(c.state, c.outputs, c.res, used)
 
 
 @njit(cache=True, nogil=True)
-def ukf_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    ukf_advance(0, 1, tau, st, inp, k, out)
-    read_gaussian(st, out, res, used)
+def ukf_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    ukf_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_gaussian(c.state, c.outputs, c.res, used)
 
 
 @njit(cache=True, nogil=True)
-def lmb_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    lmb_advance(0, 1, tau, st, inp, k, out)
-    read_lmb(st, k, out, res, used)
+def lmb_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    lmb_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_lmb(c.state, k, c.outputs, c.res, used)
 
 
 @njit(cache=True, nogil=True)
-def tpmbm_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    tpmbm_advance(0, 1, tau, st, inp, k, out)
-    read_tpmbm(st, k, out, res, used, np.empty((1, 6, 6)))
+def tpmbm_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    tpmbm_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_tpmbm(c.state, k, c.outputs, c.res, used, np.empty((1, 6, 6)))
 
 
 @njit(cache=True, nogil=True)
-def smc_update(tau, st, inp, k, out, g, res, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used = load_step(st.last_u, inp, out, g, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
-    smc_advance(0, 1, tau, st, inp, k, out)
-    read_smc(st, k, out, res, used, np.empty((1, 6, 6)))
+def smc_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
+    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    smc_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
+    read_smc(c.state, k, c.outputs, c.res, used, np.empty((1, 6, 6)))
 
 
 # the online driver of each chunk kernel (a filter's KERNEL)

@@ -35,7 +35,7 @@ import stbphd_cli.online.build as build
 from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs
 from stbphd_cli.online.estimate import Estimate
 from stbphd_cli.online.inputs import MAX_OBS, History, observations, pack, quaternion, vec3
-from stbphd_cli.online.kernels import RES, UPDATES
+from stbphd_cli.online.kernels import RES, UPDATES, Online
 
 BUFFER_MAX_S = 60.0
 
@@ -128,6 +128,8 @@ class Tracker:
         self._out = ChunkOutputs.empty(1, 1, 1)
         self._g, self._res, self._stb = setup.glue, np.full(RES, np.nan), setup.stb
         self._call = None  # the compiled update's entry point, once resolved
+        self._ctx = Online(self._st, self._inp, self._k, self._k_noframe, self._out, self._g,
+                           self._res)  # fmt: skip
         self._history = History(self._buf, buffer_s)
         self._prior = None
         if prior_state is not None or prior_t_s is not None:
@@ -260,10 +262,8 @@ class Tracker:
             self._inp.obs[i] = c[i]
         fx, fy, fz = NO3 if f is None else f
         qx, qy, qz, qw = NO4 if q is None else q
-        k = self._k_noframe if c is None else self._k
-        args = (t - self._t, self._st, self._inp, k, self._out, self._g, self._res,
-                fx, fy, fz, f is not None, qx, qy, qz, qw, q is not None,
-                cx, cy, cz, n)  # fmt: skip
+        args = (self._ctx, t - self._t, fx, fy, fz, f is not None, qx, qy, qz, qw,
+                q is not None, cx, cy, cz, n)  # fmt: skip
         if self._call is None:
             self._resolve(args)
         else:
@@ -273,8 +273,8 @@ class Tracker:
     def _resolve(self, args: tuple) -> None:
         """Run the step through the dispatcher (it compiles, or loads numba's cache), then
         keep the compiled entry point of these argument types: calling it skips the
-        dispatcher's type resolution (~7 us for the named tuples) and releases the GIL as
-        the dispatcher's call does."""
+        dispatcher's type resolution (~1 us) and releases the GIL as the dispatcher's call
+        does."""
         fn = self._update_fn
         fn(*args)
         try:
