@@ -34,10 +34,19 @@ import numpy as np
 import stbphd_cli.online.build as build
 from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs
 from stbphd_cli.online.estimate import Estimate
-from stbphd_cli.online.inputs import MAX_OBS, History, observations, pack, quaternion, vec3
+from stbphd_cli.online.inputs import (
+    MAX_OBS,
+    UNIT_TOL,
+    History,
+    observations,
+    pack,
+    quaternion,
+    vec3,
+)
 from stbphd_cli.online.kernels import RES, UPDATES, Online
 
 BUFFER_MAX_S = 60.0
+UNIT2_LO, UNIT2_HI = (1.0 - UNIT_TOL) ** 2, (1.0 + UNIT_TOL) ** 2  # |q|^2 for |q| = 1 +- tol
 
 
 def _time(t_s: Any) -> float:
@@ -225,7 +234,15 @@ class Tracker:
         else:
             f = vec3(force_n, "force_n", finite=False)
         c = None if cog_m is None else observations(cog_m)
-        q = None if orientation_xyzw is None else quaternion(orientation_xyzw)
+        q = orientation_xyzw
+        if q is not None:
+            if type(q) is np.ndarray and q.shape == (4,) and q.dtype.kind == "f":
+                q = q.tolist()  # the fast path of quaternion()
+                n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+                if not UNIT2_LO <= n2 <= UNIT2_HI:
+                    q = quaternion(q)  # its message
+            else:
+                q = quaternion(q)
         if self._t is not None and t > self._t:
             self._seen = t
             self._step(t, f, q, c)

@@ -316,6 +316,24 @@ def compensate(J, ref, R_t, R_gain, gamma, m, P, S_inv, K, T, W, y, tP):
     return True
 
 
+@inner
+def take1(buf, o, n):
+    """buf[o : o + n] and the offset after it (the scratch of phd_advance)."""
+    return buf[o : o + n], o + n
+
+
+@inner
+def take2(buf, o, n, a):
+    """buf[o : o + n a] as (n, a) and the offset after it."""
+    return buf[o : o + n * a].reshape((n, a)), o + n * a
+
+
+@inner
+def take3(buf, o, n, a, c):
+    """buf[o : o + n a c] as (n, a, c) and the offset after it."""
+    return buf[o : o + n * a * c].reshape((n, a, c)), o + n * a * c
+
+
 @njit(cache=True, nogil=True)
 def phd_advance(b0, b1, tau, st, inp, k, out):
     """Trials b0 .. b1 - 1 through the T = inp.avail.shape[1] steps of `inp` (compiled/
@@ -342,23 +360,36 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
             m_max = max(m_max, inp.off[b, t + 1] - inp.off[b, t])
         Ju = Jp * (m_max + 1)
         w, m, P = st.w[b], st.m[b], st.P[b]  # the posterior (views of the state)
-        pw, pm, pP = np.empty(Jp), np.empty((Jp, 6)), np.empty((Jp, 6, 6))  # the prediction
-        uw, um, uP = np.empty(Ju), np.empty((Ju, 6)), np.empty((Ju, 6, 6))  # the update
-        ow, om, oP = np.empty(Ju), np.empty((Ju, 6)), np.empty((Ju, 6, 6))  # merging
-        L = np.empty((Ju, 6, 6))
-        remaining, group = np.empty(Ju, dtype=np.bool_), np.empty(Ju, dtype=np.bool_)
+        # the scratch, carved from one buffer (one allocation, not thirty: a one-step call,
+        # the Tracker's, pays it every step)
+        fb = np.empty(Jp * 108 + Ju * 122 + 183)
+        pw, o = take1(fb, 0, Jp)  # the prediction
+        pm, o = take2(fb, o, Jp, 6)
+        pP, o = take3(fb, o, Jp, 6, 6)
+        uw, o = take1(fb, o, Ju)  # the update
+        um, o = take2(fb, o, Ju, 6)
+        uP, o = take3(fb, o, Ju, 6, 6)
+        ow, o = take1(fb, o, Ju)  # merging
+        om, o = take2(fb, o, Ju, 6)
+        oP, o = take3(fb, o, Ju, 6, 6)
+        L, o = take3(fb, o, Ju, 6, 6)
+        S_inv, o = take3(fb, o, Jp, 3, 3)
+        K, o = take3(fb, o, Jp, 6, 3)
+        ld, o = take1(fb, o, Jp)
+        Pu, o = take3(fb, o, Jp, 6, 6)
+        num, o = take1(fb, o, Jp)
+        T, o = take3(fb, o, 3, 3, 3)
+        W, o = take3(fb, o, 3, 6, 6)
+        dv, o = take2(fb, o, 2, 6)
+        y, o = take1(fb, o, 3)
+        d, o = take1(fb, o, 3)
+        Bu, o = take1(fb, o, 6)
+        base, o = take1(fb, o, 6)
+        R_gain, o = take2(fb, o, 3, 3)
+        C, o = take2(fb, o, 3, 3)
+        bb = np.empty(2 * Ju, dtype=np.bool_)
+        remaining, group = bb[:Ju], bb[Ju:]
         order = np.empty(Ju, dtype=np.int64)
-        S_inv, K, ld, Pu = (
-            np.empty((Jp, 3, 3)),
-            np.empty((Jp, 6, 3)),
-            np.empty(Jp),
-            np.empty((Jp, 6, 6)),
-        )
-        num = np.empty(Jp)
-        T, W, dv = np.empty((3, 3, 3)), np.empty((3, 6, 6)), np.empty((2, 6))
-        y, d, Bu = np.empty(3), np.empty(3), np.empty(6)
-        base = np.empty(6)
-        R_gain, C = np.empty((3, 3)), np.empty((3, 3))
         last_u, anchor, ref, R_t, resid = (
             st.last_u[b],
             st.anchor[b],
