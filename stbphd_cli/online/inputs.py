@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from stbphd_cli.online.kernels import UNIT_TOL
+
 SNAPSHOT_EVERY = 16  # updates between snapshots: a late frame replays at most this + its age
 MAX_OBS = 16  # camera observations one update may carry (frames joined to one step included)
-UNIT_TOL = 1e-3  # |q| may differ from 1 by this much (recordings/orientation.py's tolerance)
 
 
 def pack(st) -> tuple[np.ndarray, Any]:

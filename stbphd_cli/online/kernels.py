@@ -39,6 +39,8 @@ from stbphd_cli.jit import inner, pairwise_sum
 
 GLUE = 20
 RES = 50
+UNIT_TOL = 1e-3  # |q| may differ from 1 by this much (recordings/orientation.py's tolerance)
+UNIT2 = ((1.0 - UNIT_TOL) ** 2, (1.0 + UNIT_TOL) ** 2)  # the bounds of |q|^2
 POS, VEL, COV, REF, KL, FIRED, N_EST, VALID, USED = 0, 3, 6, 42, 45, 46, 47, 48, 49
 
 
@@ -220,59 +222,86 @@ structref.define_proxy(
 
 @inner
 def prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    """load_step on the context; the constants of the step (a frame or none)."""
+    """load_step on the context: (force used, the step's constants -- a frame or none --,
+    ok). Not ok, nothing done: the pose is not a unit quaternion (|q| = 1 +- UNIT_TOL; the
+    Tracker then raises)."""
+    k = c.consts if n >= 0 else c.noframe
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    if hq and not UNIT2[0] <= n2 <= UNIT2[1]:
+        return False, k, False
     used = load_step(c.state.last_u, c.inputs, c.outputs, c.glue, fx, fy, fz, hf, qx, qy, qz,
                      qw, hq, cx, cy, cz, n)  # fmt: skip
-    return used, (c.consts if n >= 0 else c.noframe)
+    return used, k, True
 
 
 @njit(cache=True, nogil=True)
 def phd_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     phd_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_mixture(c.state, c.outputs, c.res, used)
+    return True
 
 
 @njit(cache=True, nogil=True)
 def phd_ha_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     phd_ha_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_mixture(c.state, c.outputs, c.res, used)
+    return True
 
 
 @njit(cache=True, nogil=True)
 def kf_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     kf_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_gaussian(c.state, c.outputs, c.res, used)
+    return True
 
 
 @njit(cache=True, nogil=True)
 def ukf_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     ukf_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_gaussian(c.state, c.outputs, c.res, used)
+    return True
 
 
 @njit(cache=True, nogil=True)
 def lmb_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     lmb_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_lmb(c.state, k, c.outputs, c.res, used)
+    return True
 
 
 @njit(cache=True, nogil=True)
 def tpmbm_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     tpmbm_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_tpmbm(c.state, k, c.outputs, c.res, used, np.empty((1, 6, 6)))
+    return True
 
 
 @njit(cache=True, nogil=True)
 def smc_update(c, tau, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n):
-    used, k = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    used, k, ok = prepare(c, fx, fy, fz, hf, qx, qy, qz, qw, hq, cx, cy, cz, n)
+    if not ok:
+        return False
     smc_advance(0, 1, tau, c.state, c.inputs, k, c.outputs)
     read_smc(c.state, k, c.outputs, c.res, used, np.empty((1, 6, 6)))
+    return True
 
 
 # the online driver of each chunk kernel (a filter's KERNEL)

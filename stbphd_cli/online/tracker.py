@@ -36,7 +36,6 @@ from stbphd_cli.filters.compiled import ChunkInputs, ChunkOutputs
 from stbphd_cli.online.estimate import Estimate
 from stbphd_cli.online.inputs import (
     MAX_OBS,
-    UNIT_TOL,
     History,
     observations,
     pack,
@@ -46,7 +45,6 @@ from stbphd_cli.online.inputs import (
 from stbphd_cli.online.kernels import RES, UPDATES, Online
 
 BUFFER_MAX_S = 60.0
-UNIT2_LO, UNIT2_HI = (1.0 - UNIT_TOL) ** 2, (1.0 + UNIT_TOL) ** 2  # |q|^2 for |q| = 1 +- tol
 
 
 def _time(t_s: Any) -> float:
@@ -227,22 +225,18 @@ class Tracker:
         t = t_s if type(t_s) is float else _time(t_s)
         if not -math.inf < t < math.inf:
             raise ValueError(f"t_s={t_s!r}: must be a finite time (s)")
-        if force_n is None:
-            f = None
-        elif type(force_n) is np.ndarray and force_n.shape == (3,) and force_n.dtype.kind == "f":
-            f = force_n.tolist()  # the fast path of vec3 (a NaN is a lost sample)
-        else:
-            f = vec3(force_n, "force_n", finite=False)
+        # fast paths for a (3,) array or 3-tuple and a (4,) array or 4-tuple: numbers, the
+        # norm and NaN are checked in the compiled call (_step); anything else here
+        f = force_n
+        if f is not None and not (type(f) is tuple and len(f) == 3):
+            if type(f) is np.ndarray and f.shape == (3,):
+                f = f.tolist()
+            else:
+                f = vec3(f, "force_n", finite=False)  # a NaN is a lost sample
         c = None if cog_m is None else observations(cog_m)
         q = orientation_xyzw
-        if q is not None:
-            if type(q) is np.ndarray and q.shape == (4,) and q.dtype.kind == "f":
-                q = q.tolist()  # the fast path of quaternion()
-                n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
-                if not UNIT2_LO <= n2 <= UNIT2_HI:
-                    q = quaternion(q)  # its message
-            else:
-                q = quaternion(q)
+        if q is not None and not (type(q) is tuple and len(q) == 4):
+            q = q.tolist() if type(q) is np.ndarray and q.shape == (4,) else quaternion(q)
         if self._t is not None and t > self._t:
             self._seen = t
             self._step(t, f, q, c)
@@ -281,23 +275,32 @@ class Tracker:
         qx, qy, qz, qw = NO4 if q is None else q
         args = (self._ctx, t - self._t, fx, fy, fz, f is not None, qx, qy, qz, qw,
                 q is not None, cx, cy, cz, n)  # fmt: skip
-        if self._call is None:
-            self._resolve(args)
+        if self._call is None:  # the first call: checked in full (the dispatcher compiles)
+            _ = f is None or vec3(f, "force_n", finite=False), q is None or quaternion(q)
+            ok = self._resolve(args)
         else:
-            self._call(*args)
+            try:
+                ok = self._call(*args)
+            except TypeError:  # not numbers (nothing ran): the checks name the argument
+                _ = f is None or vec3(f, "force_n", finite=False), q is None or quaternion(q)
+                raise
+        if not ok:  # the pose is not a unit quaternion (nothing ran)
+            quaternion(q)
+            raise ValueError(f"orientation_xyzw={q!r}: not a unit quaternion")
         self._t = t
 
-    def _resolve(self, args: tuple) -> None:
+    def _resolve(self, args: tuple) -> bool:
         """Run the step through the dispatcher (it compiles, or loads numba's cache), then
         keep the compiled entry point of these argument types: calling it skips the
         dispatcher's type resolution (~1 us) and releases the GIL as the dispatcher's call
         does."""
         fn = self._update_fn
-        fn(*args)
+        ok = fn(*args)
         try:
             self._call = fn.overloads[tuple(fn.typeof_pyval(a) for a in args)].entry_point
         except (KeyError, AttributeError):  # numba's internals changed: keep the dispatcher
             self._call = fn
+        return ok
 
     def _late(self, t: float, c) -> Estimate:
         """A camera frame at t <= the last update's time: replay from the newest snapshot
