@@ -17,7 +17,6 @@ from stbphd_cli.commands import EXIT_USAGE, config_dir, fail  # noqa: F401 (re-e
 # name -> module of stbphd_cli.commands, in the order --help lists them
 COMMANDS = {
     "run": "run",
-    "track": "track",
     "export": "export",
     "report": "report",
     "reproduce": "reproduce",
@@ -25,10 +24,10 @@ COMMANDS = {
     "view": "view",
     "samples": "samples",
     "plot": "plot",
+    "track": "track",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
-    "track": "replay a recording or bag through the online Tracker (one estimate a step)",
     "export": "write one trial of a run as a recording, an MCAP or a rerun file",
     "report": "tables (Markdown, CSV), figures and claims from runs",
     "reproduce": "run the experiments of Tables 3-7, then the report",
@@ -36,6 +35,7 @@ SUMMARIES = {
     "view": "show one trial of a run in the rerun viewer (or write its .rrd)",
     "samples": "write the sample recordings, a bag and a load file into a folder",
     "plot": "figures of runs: error vs time, trajectories, a metric against a key",
+    "track": "replay a recording or bag through the online Tracker (one estimate a step)",
 }
 
 
