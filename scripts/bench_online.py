@@ -4,8 +4,10 @@ A held cut sways at 0.2 Hz; the wrench arrives at `--rate` (1 kHz) in the sensor
 wrist that turns (a quaternion with every update), a camera frame at 30 Hz. Each update is
 timed around `Tracker.update` alone -- the glue a node needs (quaternion to rotation, the
 wrench to the world, the control input), the filter's kernel step and the estimate -- over
-`--updates` (10^5) updates after warm-up, and reported as p50 / p99 / p99.9 / max in us,
-with the mean error of the last tenth against the truth.
+`--updates` (10^5) updates after warm-up, back to back, and reported as p50 / p99 / p99.9 /
+max in us, with the mean error of the last tenth against the truth; then `--paced` (5,000)
+updates paced at the rate with time.sleep between them, as a node waiting for its next
+message runs them (the caches may have gone cold in between).
 
 Cold start, in a fresh process per filter (numba's on-disk cache warm, as after the first
 use on a machine): import, construction, warmup(), and the first update after warmup()
@@ -50,8 +52,10 @@ def stream(rate: float, n: int, seed: int = 1):
     return t, x, F_sensor, rot.as_quat(), x + rng.normal(0, 0.01, (n, 3)), cam
 
 
-def latency(name: str, rate: float, n: int) -> dict:
-    """Per-update microseconds over n updates of the stream, after warmup()."""
+def latency(name: str, rate: float, n: int, paced: bool = False) -> dict:
+    """Per-update microseconds over n updates of the stream, after warmup(): back to back,
+    or paced at the rate (time.sleep until each sample is due, as a node waits for its
+    next message)."""
     from stbphd_cli import Tracker
 
     t, x, F, q, Z, cam = stream(rate, n)
@@ -60,8 +64,11 @@ def latency(name: str, rate: float, n: int) -> dict:
     us = np.empty(n)
     err = np.full(n, np.nan)
     clock = time.perf_counter_ns
+    start = time.perf_counter()
     for k in range(n):
         f, o, c = F[k], q[k], (Z[k] if cam[k] else None)
+        if paced:
+            time.sleep(max(0.0, start + k / rate - time.perf_counter()))
         a = clock()
         e = trk.update(t[k], force_n=f, cog_m=c, orientation_xyzw=o)
         us[k] = (clock() - a) / 1e3
@@ -108,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="Hz")
     ap.add_argument("--filters", default=None, help="comma-separated (default: every filter)")
     ap.add_argument("--no-cold", action="store_true", help="skip the fresh-process start-up")
+    ap.add_argument("--paced", type=int, default=5000, help="updates paced at the rate (0: none)")
     args = ap.parse_args(argv)
     from stbphd_cli.plugins import load_plugins
     from stbphd_cli.registry import FILTERS
@@ -117,13 +125,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.updates:,} updates at {args.rate:g} Hz, wrench in a turning sensor frame, "
           f"camera 30 Hz; {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}\n")  # fmt: skip
     head = "| filter | p50 us | p99 us | p99.9 us | max us | error cm (last 10 %) |"
+    paced_head = " paced p50 / p99 us |" if args.paced else ""
     cold_head = " import s | build s | warmup s | 1st update after warmup us |"
-    print(head + ("" if args.no_cold else cold_head))
-    print("|---" * (6 if args.no_cold else 10) + "|")
+    print(head + paced_head + ("" if args.no_cold else cold_head))
+    print("|---" * (6 + bool(args.paced) + (0 if args.no_cold else 4)) + "|")
     for name in names:
         r = latency(name, args.rate, args.updates)
         row = (f"| {name} | {r['p50']:.1f} | {r['p99']:.1f} | {r['p999']:.1f} | {r['max']:.0f} | "
                f"{r['err_cm']:.2f} |")  # fmt: skip
+        if args.paced:
+            p = latency(name, args.rate, args.paced, paced=True)
+            row += f" {p['p50']:.1f} / {p['p99']:.1f} |"
         if not args.no_cold:
             c = cold(name)
             row += (f" {c['imp']:.2f} | {c['build']:.2f} | {c['warm']:.3f} | {c['first']:.1f} "
