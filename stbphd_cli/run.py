@@ -30,7 +30,14 @@ from stbphd_cli.threads import JOBS_ENV, cores, small_dense
 log = logging.getLogger("stbphd")
 
 # STB-PHD's readings of Algorithm 1 (filters/stb_phd.py): key columns of every row.
-READINGS = ("reference", "reference_init", "compensation", "reweight")
+READINGS = (
+    "reference",
+    "reference_init",
+    "compensation",
+    "reweight",
+    "reference_anchor",
+    "reanchor_s",
+)
 # Wall-clock columns: the only ones that differ between two runs of the same command.
 TIMING_COLUMNS = ("comp_time_s", "comp_time_per_step_us", "cog_time_s")
 

@@ -90,6 +90,10 @@ def test_from_config_refuses_what_stbphd_run_refuses():
         Tracker.from_config(["world=paper"])
     with pytest.raises(ValueError, match="mass=auto"):
         Tracker.from_config(["mass=auto"])
+    with pytest.raises(ValueError, match="recording.tare_s=1: shapes a recording file's"):
+        Tracker.from_config(["recording.tare_s=1"])
+    glue = Tracker.from_config(["recording.force_sign=-1", "recording.force_bias_n=[1,2,3]"])
+    np.testing.assert_array_equal(glue.setup.glue[4:8], [-1, 1, 2, 3])
 
 
 def test_si_keywords_are_the_cli_keys_in_their_units():

@@ -285,6 +285,13 @@ def from_keywords(name: str, mass_kg: Any, params: dict, orientation_xyzw=None) 
 
 
 def from_overrides(overrides: Sequence[str], orientation_xyzw=None) -> Setup:
+    keys = [o.split("=", 1)[0].lstrip("+") for o in overrides]
+    for o, k in zip(overrides, keys, strict=True):
+        if k.startswith("recording.") and k.split(".", 1)[1] not in GLUE_KEYS:
+            raise ValueError(
+                f"{o}: shapes a recording file's stream; the Tracker takes the samples as "
+                f"they come (its recording keys: {', '.join(GLUE_KEYS)})"
+            )
     bad = [o for o in overrides if "=" not in o]
     if bad:
         raise ValueError(

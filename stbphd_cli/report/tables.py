@@ -389,6 +389,8 @@ STB_DEFAULTS = {
     "reference_init": "prior",
     "compensation": "pseudo_measurement",
     "reweight": "False",
+    "reference_anchor": "grasp",
+    "reanchor_s": "0.0",
 }
 
 
