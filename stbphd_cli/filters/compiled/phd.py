@@ -34,6 +34,10 @@ from stbphd_cli.filters.compiled.algebra import (
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
 from stbphd_cli.jit import inner
 
+# reference_anchor: posterior re-anchors once reanchor_s of stream time has passed, to within
+# this (s): steps of tau summed to reanchor_s fall short of it by rounding (10 x 0.01 < 0.1).
+REANCHOR_TOL = 1e-9
+
 
 class PhdConstants(NamedTuple):
     """The constants of a GM-PHD / STB-PHD stream (gm_phd.GmPhd, stb_phd.StbPhd)."""
@@ -58,6 +62,8 @@ class PhdConstants(NamedTuple):
     pseudo: bool
     likelihood: bool
     reweight: bool
+    reanchor: bool  # reference_anchor: posterior -- the reference restarts from the posterior
+    reanchor_s: float  # ... every reanchor_s seconds of stream (0: every step)
     max_weight: bool  # extraction: the heaviest component always, else those above `extract`
 
 
@@ -65,7 +71,8 @@ class PhdState(NamedTuple):
     """Per trial (leading axis B): J (B,) components in use; w (B, C), m (B, C, 6), P (B, C,
     6, 6) the posterior mixture, C = cap + 1; last_u (B, 3) the held control; anchor (B, 6);
     ref (B, 6) STB-PHD's reference state; R_t (B, 3, 3); resid (B, window, 3) the residual
-    ring and n_res (B,) how many were ever written; status (B,) 0 or NOT_PD."""
+    ring and n_res (B,) how many were ever written; since (B,) the stream time (s) since the
+    reference was last anchored (reference_anchor: posterior); status (B,) 0 or NOT_PD."""
 
     J: np.ndarray
     w: np.ndarray
@@ -77,6 +84,7 @@ class PhdState(NamedTuple):
     R_t: np.ndarray
     resid: np.ndarray
     n_res: np.ndarray
+    since: np.ndarray
     status: np.ndarray
 
 
@@ -98,6 +106,7 @@ def phd_state(m0: np.ndarray, P0: np.ndarray, ref0: np.ndarray, k: PhdConstants)
         np.broadcast_to(k.R, (B, 3, 3)).copy(),
         np.zeros((B, max(1, k.window), 3)),
         np.zeros(B, dtype=np.int64),
+        np.zeros(B),
         np.zeros(B, dtype=np.int64),
     )
 
@@ -307,6 +316,24 @@ def compensate(J, ref, R_t, R_gain, gamma, m, P, S_inv, K, T, W, y, tP):
     return True
 
 
+@inner
+def take1(buf, o, n):
+    """buf[o : o + n] and the offset after it (the scratch of phd_advance)."""
+    return buf[o : o + n], o + n
+
+
+@inner
+def take2(buf, o, n, a):
+    """buf[o : o + n a] as (n, a) and the offset after it."""
+    return buf[o : o + n * a].reshape((n, a)), o + n * a
+
+
+@inner
+def take3(buf, o, n, a, c):
+    """buf[o : o + n a c] as (n, a, c) and the offset after it."""
+    return buf[o : o + n * a * c].reshape((n, a, c)), o + n * a * c
+
+
 @njit(cache=True, nogil=True)
 def phd_advance(b0, b1, tau, st, inp, k, out):
     """Trials b0 .. b1 - 1 through the T = inp.avail.shape[1] steps of `inp` (compiled/
@@ -333,23 +360,36 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
             m_max = max(m_max, inp.off[b, t + 1] - inp.off[b, t])
         Ju = Jp * (m_max + 1)
         w, m, P = st.w[b], st.m[b], st.P[b]  # the posterior (views of the state)
-        pw, pm, pP = np.empty(Jp), np.empty((Jp, 6)), np.empty((Jp, 6, 6))  # the prediction
-        uw, um, uP = np.empty(Ju), np.empty((Ju, 6)), np.empty((Ju, 6, 6))  # the update
-        ow, om, oP = np.empty(Ju), np.empty((Ju, 6)), np.empty((Ju, 6, 6))  # merging
-        L = np.empty((Ju, 6, 6))
-        remaining, group = np.empty(Ju, dtype=np.bool_), np.empty(Ju, dtype=np.bool_)
+        # the scratch, carved from one buffer (one allocation, not thirty: a one-step call,
+        # the Tracker's, pays it every step)
+        fb = np.empty(Jp * 108 + Ju * 122 + 183)
+        pw, o = take1(fb, 0, Jp)  # the prediction
+        pm, o = take2(fb, o, Jp, 6)
+        pP, o = take3(fb, o, Jp, 6, 6)
+        uw, o = take1(fb, o, Ju)  # the update
+        um, o = take2(fb, o, Ju, 6)
+        uP, o = take3(fb, o, Ju, 6, 6)
+        ow, o = take1(fb, o, Ju)  # merging
+        om, o = take2(fb, o, Ju, 6)
+        oP, o = take3(fb, o, Ju, 6, 6)
+        L, o = take3(fb, o, Ju, 6, 6)
+        S_inv, o = take3(fb, o, Jp, 3, 3)
+        K, o = take3(fb, o, Jp, 6, 3)
+        ld, o = take1(fb, o, Jp)
+        Pu, o = take3(fb, o, Jp, 6, 6)
+        num, o = take1(fb, o, Jp)
+        T, o = take3(fb, o, 3, 3, 3)
+        W, o = take3(fb, o, 3, 6, 6)
+        dv, o = take2(fb, o, 2, 6)
+        y, o = take1(fb, o, 3)
+        d, o = take1(fb, o, 3)
+        Bu, o = take1(fb, o, 6)
+        base, o = take1(fb, o, 6)
+        R_gain, o = take2(fb, o, 3, 3)
+        C, o = take2(fb, o, 3, 3)
+        bb = np.empty(2 * Ju, dtype=np.bool_)
+        remaining, group = bb[:Ju], bb[Ju:]
         order = np.empty(Ju, dtype=np.int64)
-        S_inv, K, ld, Pu = (
-            np.empty((Jp, 3, 3)),
-            np.empty((Jp, 6, 3)),
-            np.empty(Jp),
-            np.empty((Jp, 6, 6)),
-        )
-        num = np.empty(Jp)
-        T, W, dv = np.empty((3, 3, 3)), np.empty((3, 6, 6)), np.empty((2, 6))
-        y, d, Bu = np.empty(3), np.empty(3), np.empty(6)
-        base = np.empty(6)
-        R_gain, C = np.empty((3, 3)), np.empty((3, 3))
         last_u, anchor, ref, R_t, resid = (
             st.last_u[b],
             st.anchor[b],
@@ -359,6 +399,7 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
         )
         J = st.J[b]
         n_res = st.n_res[b]
+        since = st.since[b]
         process_noise(inp.noise[b, 0], inp.noise[b, 1], g_pos, g_vel, Q[0], Q_lost[0])
         for t in range(T_steps):
             have_u = inp.avail[b, t]
@@ -458,6 +499,13 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         ):
                             st.status[b] = NOT_PD
                             break
+                if k.reanchor:  # restart the dead reckoning from the corrected posterior
+                    since += tau
+                    if J > 0 and since >= k.reanchor_s - REANCHOR_TOL:
+                        j = np.argmax(w[:J])
+                        for a in range(6):
+                            ref[a] = m[j, a]
+                        since = 0.0
             # gm_phd.GmPhd.estimate: the heaviest, or the components above the threshold
             n = 0
             for j in range(J):
@@ -473,3 +521,4 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         out.est_cov[b, t, a, c] = P[0, a, c]
         st.J[b] = J
         st.n_res[b] = n_res
+        st.since[b] = since
