@@ -440,13 +440,17 @@ def claw_jitter(spec: MeatParams, seed: int, trials) -> np.ndarray:
 
 
 def assemble_cut(
-    spec: MeatParams, geo: CutGeometry, field: DensityField, offset: np.ndarray, claws: np.ndarray
+    spec: MeatParams,
+    geo: CutGeometry,
+    field: DensityField,
+    offset: np.ndarray,
+    claws: np.ndarray,
+    shared: tuple | None = None,
 ) -> MeatCut:
-    """The MeatCut from its draws and its body-local claw points (n, 3)."""
-    mass, volume = mass_and_volume(spec)
-    cog0 = from_cm(spec.initial_cog_cm)
+    """The MeatCut from its draws and its body-local claw points (n, 3). shared: what the
+    trials of one geometry have in common (cut_constants), computed once for a chunk."""
+    mass, volume, cog0, nominal, surface = shared or cut_constants(spec, geo)
     centre = cog0 - offset
-    nominal = claw_points(geo.shape, claw_angles(spec), float(spec.claw_height_frac))
     return MeatCut(
         mass,
         volume,
@@ -459,8 +463,16 @@ def assemble_cut(
         float(spec.nu),
         geo.shape,
         nominal + centre,
-        surface_offset(geo),
+        surface,
     )
+
+
+def cut_constants(spec: MeatParams, geo: CutGeometry) -> tuple:
+    """(mass, volume, the initial CoG (3,), the nominal claw points (n, 3) body-local, the
+    camera's surface offset (3,)) of a geometry: the same for every trial that shares it."""
+    mass, volume = mass_and_volume(spec)
+    nominal = claw_points(geo.shape, claw_angles(spec), float(spec.claw_height_frac))
+    return mass, volume, from_cm(spec.initial_cog_cm), nominal, surface_offset(geo)
 
 
 def build_cuts(spec: MeatParams, seed: int, trials, grid: int = 11) -> list[MeatCut]:
@@ -481,7 +493,10 @@ def build_cuts(spec: MeatParams, seed: int, trials, grid: int = 11) -> list[Meat
     offsets = density_offsets(geo, fields)
     half = np.broadcast_to(geo.shape.half, (len(trials), 3))
     local = box_claw_points(half, claw_jitter(spec, seed, trials), float(spec.claw_height_frac))
-    return [assemble_cut(spec, geo, fields[b], offsets[b], local[b]) for b in range(len(trials))]
+    shared = cut_constants(spec, geo)
+    return [
+        assemble_cut(spec, geo, fields[b], offsets[b], local[b], shared) for b in range(len(trials))
+    ]
 
 
 def build_meat(spec: MeatParams, seed: int = 0, trial: int = 0, grid: int = 11) -> MeatCut:
