@@ -46,8 +46,9 @@ def _pow(x, p):
 @njit(cache=True, nogil=True)
 def trial_metrics(b0, b1, est, n_est, truth, c, p, window, err, o, g, out):
     """Trials b0 .. b1 - 1 (jit.on_threads' blocks). Per step (B, N): err |x_hat - x| (NaN
-    without an estimate), o OSPA and g GOSPA (NaN where the truth is NaN), each against the one true CoG (metrics.ospa / gospa with
-    |Y| = 1: the best estimate is matched, every other one costs c^p). Per trial out (B, 7):
+    without an estimate), o OSPA and g GOSPA (NaN where the truth is NaN), each against the
+    one true CoG (metrics.ospa / gospa with |Y| = 1: the best estimate is matched, every
+    other one costs c^p). Per trial out (B, 7):
     mean OSPA, mean GOSPA, set distance, ATCD, mean error, RMSE and track-loss fraction over
     the steps with a truth (NaN if none), as metrics.summarize defines them.
     est (B, N, K, 3) NaN-padded with n_est (B, N); truth (B, N, 3)."""
