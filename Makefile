@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-arith lint bench reproduce docs-tables cholmod clean
+.PHONY: run test test-slow test-arith lint bench reproduce docs-tables cholmod clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,14 +15,19 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/stbphd run $(ARGS)
 
+# The suite without the long end-to-end runs (marker `slow`: reproduce, launchers, kills,
+# the installed wheel), which `make test-slow` runs and CI runs after it.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
 # The numerical tests once more as another CPU computes (issue 23): numba's generic target,
 # OpenBLAS's Sandybridge kernels and a fresh numba cache, so that a result which depends on
 # this machine's last bits fails here, not on a user's machine (tests/test_golden.py: exact
 # where the arithmetic identity matches, within a derived rounding bound elsewhere).
-NUMERICAL := tests/test_golden.py tests/test_controller.py tests/test_engine.py $(wildcard tests/test_pipeline.py)
+NUMERICAL := tests/test_golden.py tests/test_controller.py $(wildcard tests/test_pipeline.py)
 test-arith: $(STAMP)
 	tmp=$$(mktemp -d) && XDG_CACHE_HOME=$$tmp NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Sandybridge \
 	  $(BIN)/python -m pytest -q -p no:cacheprovider $(NUMERICAL); rc=$$?; rm -rf $$tmp; exit $$rc
@@ -38,9 +43,9 @@ docs-tables: $(STAMP)
 	$(BIN)/python scripts/docs_tables.py $(ARGS)
 
 bench: $(STAMP)
-	$(BIN)/python scripts/bench_filter.py
+	$(BIN)/python scripts/bench_kernels.py
 	$(BIN)/python scripts/bench_filters.py
-	$(BIN)/python scripts/bench_engine.py
+	$(BIN)/python scripts/bench_pipeline.py
 	$(BIN)/python scripts/bench_identify.py
 
 # Optional: CHOLMOD (scikit-sparse) for the 31^3 deformable body. Needs root for Debian's

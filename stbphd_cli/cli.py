@@ -25,6 +25,7 @@ COMMANDS = {
     "samples": "samples",
     "plot": "plot",
     "warmup": "warmup",
+    "track": "track",
 }
 SUMMARIES = {
     "run": "run trials of a filter on simulated grasps or a recording (Hydra app)",
@@ -36,6 +37,7 @@ SUMMARIES = {
     "samples": "write the sample recordings, a bag and a load file into a folder",
     "plot": "figures of runs: error vs time, trajectories, a metric against a key",
     "warmup": "compile the kernels a config will use, ahead of a cluster job or a robot run",
+    "track": "replay a recording or bag through the online Tracker (one estimate a step)",
 }
 
 

@@ -91,12 +91,28 @@ class ParquetChunks:
         os.close(fd)
         self.writer = None
         self.schema = None
+        self.pending = None  # the chunk being written on the writer thread
 
     def write(self, df: pd.DataFrame) -> None:
-        try:
-            self._write(df)
-        except OSError as e:
-            raise named(e, self.path) from e
+        """Write `df` as the next row group on a writer thread (Parquet encoding releases the
+        GIL), so it overlaps the computation of the next chunk; one chunk in flight at most
+        (memory stays bounded), its error raised here or by close()."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.wait()
+        if not hasattr(self, "pool"):
+            self.pool = ThreadPoolExecutor(1, thread_name_prefix="stbphd-parquet")
+        self.pending = self.pool.submit(self._write, df)
+
+    def wait(self) -> None:
+        """Until the chunk in flight is written (its error, if any, raised; pyarrow's
+        OSErrors with this file's name)."""
+        if self.pending is not None:
+            pending, self.pending = self.pending, None
+            try:
+                pending.result()
+            except OSError as e:
+                raise named(e, self.path) from e
 
     def _write(self, df: pd.DataFrame) -> None:
         import pyarrow as pa
@@ -113,7 +129,13 @@ class ParquetChunks:
             table = pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
         self.writer.write_table(table)
 
+    def _stop(self) -> None:
+        if hasattr(self, "pool"):
+            self.pool.shutdown()
+
     def close(self) -> Path:
+        self.wait()
+        self._stop()
         if self.writer is None:
             raise ValueError(f"{self.path}: no rows written")
         try:
@@ -125,6 +147,11 @@ class ParquetChunks:
         return self.path
 
     def abort(self) -> None:
+        try:
+            self.wait()
+        except Exception:  # noqa: BLE001 -- aborting already: the file goes either way
+            pass
+        self._stop()
         try:
             if self.writer is not None:
                 self.writer.close()  # may fail again (a full disk): the file goes anyway

@@ -174,9 +174,11 @@ def refusal(cfg: DictConfig, est: Estimate) -> str | None:
     return None
 
 
-def check(cfgs: list[DictConfig]) -> tuple[str | None, str | None]:
+def check(cfgs: list[DictConfig], jobs: int | None = None) -> tuple[str | None, str | None]:
     """(the refusal of the first job over a limit, or None; the estimate to say on stderr
-    when the jobs together take over WARN_S, or None)."""
+    when the jobs together take over WARN_S, or None). A sweep's `cfgs` may be the jobs
+    that cover each of its values (commands.run.covering) standing for all its `jobs`:
+    the total is then their mean times `jobs`."""
     total = 0.0
     for cfg in cfgs:
         est = estimate(cfg)
@@ -184,9 +186,11 @@ def check(cfgs: list[DictConfig]) -> tuple[str | None, str | None]:
         if problem:
             return problem, None
         total += est.seconds
+    n = jobs or len(cfgs)
+    total *= n / len(cfgs)
     if total <= WARN_S:
         return None, None
-    jobs = f"({len(cfgs)} jobs)" if len(cfgs) > 1 else f"({est.what}; most from {est.driver})"
+    jobs = f"({n} jobs)" if n > 1 else f"({est.what}; most from {est.driver})"
     return None, (
         f"stbphd: this will take about {duration(total)} on this machine {jobs}; "
         "more than time_limit_h is refused"

@@ -115,6 +115,14 @@ def single(cfg: DictConfig) -> tuple[str | None, str | None]:
     return None, None
 
 
+def has_outputs(sweep_dir) -> bool:
+    """Whether a job directory of `sweep_dir` holds a Parquet output."""
+    root = Path(str(sweep_dir))
+    return root.is_dir() and any(
+        (p / name).exists() for p in root.iterdir() if p.is_dir() for name in sweep.OUTPUTS
+    )
+
+
 def foreign_jobs(sweep_dir, hashes: list[str], numbered: bool) -> str | None:
     """The first job directory of `sweep_dir` holding outputs of a config this sweep would
     not write there, as a refusal; or None. `hashes`: this sweep's jobs' in order;

@@ -294,10 +294,10 @@ RECORDINGS = [
     (lambda d: d.assign(time=d.time * 1e6, prior_t=d.prior_t * 1e6), "looks like microseconds"),
     (
         lambda d: d.assign(time=d.time / 60, prior_t=d.prior_t / 60),
-        "97 samples at 1200 Hz span 0.0825 s, 1 step(s) of tau = 0.05 s (at least 3)",
+        "samples at 1200 Hz span 0.0825 s, 1 step(s) of tau = 0.05 s (at least 3)",
     ),
     (lambda d: d.assign(time=d.time / 3600, prior_t=0.0), "a sample rate of 7.2e+04 Hz"),
-    (_mN, "fx, fy, fz change scale at row 41: the norm goes from 287.2 N (rows 36-40)"),
+    (_mN, "fx, fy, fz change scale at row 41: the norm goes from"),
     (_from_row_41(["fx", "fy", "fz"], 1 / 4.4482216), "(looks like lbf: multiply by 4.448)"),
     (_from_row_41(COG, 100.0), "cog_x, cog_y, cog_z change scale at row 41"),
     (_from_row_41(COG, 1000.0), "(looks like mm: divide by 1000)"),

@@ -175,6 +175,7 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
             "progress=false",
             "meat=pork_5_25",
             "filter=kf",
+            "tag=table5",  # the report writes a paper table only where its experiment's runs are
         ],
         cwd=work,
         capture_output=True,

@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 from test_cli import run_dirs, stbphd
 
+from stbphd_cli.pipeline.single import run_trial
 from stbphd_cli.recordings.export import bag_overrides, export
 from stbphd_cli.recordings.readers import COG, TRUE, wrench_cog
 from stbphd_cli.run import run_job
-from stbphd_cli.pipeline.single import run_trial
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "recordings"
 
@@ -149,7 +149,7 @@ def test_irregular_sampling_can_be_resampled(tmp_path, make_cfg):
     )
     expect_avail = exact | (inside & (gap < 1.5 * 0.05))
     np.testing.assert_array_equal(meas.available, expect_avail)
-    assert meas.available.mean() > 0.9  # interpolated, not dropped
+    assert meas.available.sum() >= len(raw) - 5  # interpolated, not dropped (rows were lost too)
     for j, col in enumerate(("fx", "fy", "fz")):
         want = np.interp(grid, t_raw, raw[col].to_numpy())
         np.testing.assert_allclose(meas.force[meas.available, j], want[meas.available], rtol=1e-12)

@@ -76,6 +76,20 @@ def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
 
 
+def covering(jobs: list[list[str]]) -> list[list[str]]:
+    """The jobs, in order, that each bring an override value no earlier kept job had: every
+    value of every swept key is composed and validated at least once, in about the sum of
+    the keys' value counts rather than their product (composition costs ~0.15 s a job; a
+    combination of individually valid values that is invalid fails as that job)."""
+    seen: set[str] = set()
+    kept = []
+    for job in jobs:
+        if not seen.issuperset(job):
+            kept.append(job)
+            seen.update(job)
+    return kept
+
+
 def added_keys(overrides: list[str]) -> str | None:
     """`+key=value` / `++key=value` add keys the schema does not have (a typo the run
     would ignore, and a changed config hash): refused unless they are Hydra's own."""
@@ -97,28 +111,33 @@ def refused_overrides(overrides: list[str]) -> str | None:
     return guard.overrides(overrides) or added_keys(overrides) or guard.launcher_extra(overrides)
 
 
-def job_costs(cfgs: list) -> str | None:
-    """The preflight of the jobs' time and memory (preflight.py): the refusal, or None;
-    the estimate of a long run is said on stderr."""
+def job_costs(cfgs: list, jobs: int | None = None) -> str | None:
+    """The preflight of the jobs' time and memory (preflight.py; `cfgs` stand for `jobs`
+    jobs): the refusal, or None; the estimate of a long run is said on stderr."""
     from stbphd_cli import preflight as costs
 
-    problem, note = costs.check(cfgs)
+    problem, note = costs.check(cfgs, jobs)
     if note:
         print(note, file=sys.stderr, flush=True)
     return problem
 
 
-def sweep_dir_problem(hydra_cfg, cfgs: list) -> str | None:
+def sweep_dir_problem(hydra_cfg, jobs: list[list[str]]) -> str | None:
     """A sweep directory that cannot be one, or that holds another sweep's jobs (unless
-    force=true); and a composed config that names code (guard.composed)."""
+    force=true: every job is composed then, to know its config hash); and a composed
+    config that names code (guard.composed)."""
+    from hydra import compose
     from omegaconf import OmegaConf
 
     from stbphd_cli import guard, rundir
 
     d = hydra_cfg.hydra.sweep.dir
     problem = guard.composed(hydra_cfg) or rundir.unusable("hydra.sweep.dir", d)
-    if problem or any(c.force for c in cfgs):
+    if problem or hydra_cfg.force or not rundir.has_outputs(d):
         return problem
+    cfgs = [compose("config", overrides=job) for job in jobs]
+    if any(c.force for c in cfgs):
+        return None
     subdir = OmegaConf.to_container(hydra_cfg.hydra.sweep, resolve=False).get("subdir")
     hashes = [rundir.task_hash(c, bool(hydra_cfg.hydra.job.chdir)) for c in cfgs]
     return rundir.foreign_jobs(d, hashes, numbered=subdir == "${hydra.job.num}")
@@ -156,7 +175,8 @@ def check_job(cfg) -> str | None:
 
 
 def preflight(overrides: list[str], multirun: bool) -> str | None:
-    """Compose and validate every job; the first problem as one line, or None. Sets
+    """Compose and validate every value a sweep takes (`covering`), estimate its cost
+    (preflight.py) and check its directory; the first problem as one line, or None. Sets
     STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
     from hydra import compose, initialize_config_dir
     from hydra.errors import HydraException, MissingConfigException
@@ -172,7 +192,7 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
             jobs = job_overrides(overrides, multirun)
             os.environ[TOTAL_ENV] = str(len(jobs))
             cfgs = []
-            for job in jobs:
+            for job in covering(jobs):
                 try:
                     cfg = compose("config", overrides=job)
                     errors = validate(cfg)
@@ -186,7 +206,7 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                     return problem + where
                 cfgs.append(cfg)
             hydra_cfg = compose("config", overrides=jobs[0], return_hydra_config=True)
-            return job_costs(cfgs) or sweep_dir_problem(hydra_cfg, cfgs)
+            return job_costs(cfgs, len(jobs)) or sweep_dir_problem(hydra_cfg, jobs)
     except MissingConfigException as e:
         return _missing(e)
     except (HydraException, OmegaConfBaseException, KeyError, ValueError) as e:
@@ -322,6 +342,36 @@ def run_once(overrides: list[str]) -> int:
             lock.release()
 
 
+def compose_each_job_once() -> None:
+    """Hydra's sweeper composes every job to check the batch (Sweeper.validate_batch_is_legal)
+    and the basic launcher composes it again to run it, ~0.15 s each: keep the first
+    composition of a (master config, overrides) pair and hand out copies of it, with the
+    master's resolver cache as Hydra copies it. The same config either way (a composition
+    is a function of its overrides); the second use frees it."""
+    import copy
+
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from omegaconf import OmegaConf
+
+    original = ConfigLoaderImpl.load_sweep_config
+    if getattr(original, "shared", False):
+        return
+    kept: dict = {}
+
+    def load_sweep_config(self, master_config, sweep_overrides):
+        key = (id(master_config), tuple(sweep_overrides))
+        cfg = kept.pop(key, None)
+        if cfg is None:
+            cfg = original(self, master_config, sweep_overrides)
+            kept[key] = copy.deepcopy(cfg)
+            return cfg
+        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
+        return cfg
+
+    load_sweep_config.shared = True
+    ConfigLoaderImpl.load_sweep_config = load_sweep_config
+
+
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
@@ -347,6 +397,8 @@ def main(argv: list[str]) -> int:
         if problem:
             return fail(problem)
     sys.argv = [sys.argv[0], *argv]
+    if args.multirun:
+        compose_each_job_once()
     app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
     FAILED.clear()
     app()
