@@ -187,7 +187,7 @@ def check(cfgs: list[DictConfig], jobs: int | None = None) -> tuple[str | None, 
             return problem, None
         total += est.seconds
     n = jobs or len(cfgs)
-    total *= n / len(cfgs)
+    total *= n / max(1, len(cfgs))
     if total <= WARN_S:
         return None, None
     jobs = f"({n} jobs)" if n > 1 else f"({est.what}; most from {est.driver})"

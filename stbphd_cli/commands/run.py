@@ -84,7 +84,7 @@ def covering(jobs: list[list[str]]) -> list[list[str]]:
     seen: set[str] = set()
     kept = []
     for job in jobs:
-        if not seen.issuperset(job):
+        if not kept or not seen.issuperset(job):  # the first always (it may be [])
             kept.append(job)
             seen.update(job)
     return kept
