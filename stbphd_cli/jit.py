@@ -85,8 +85,10 @@ def on_threads(kernel, B: int, *args, timed: bool = False) -> np.ndarray | None:
     per thread taken from one queue (the kernels release the GIL and write only their own
     trials' rows). Small blocks rather than one slice a thread: when another process holds
     a core, the thread sharing it takes fewer blocks instead of making the others wait.
-    timed: one call per trial instead, each timed (perf_counter), returning the seconds of
-    every trial (B,) -- a trial's own time, whatever else ran in its chunk. The first block
+    timed: one call per trial instead, each timed by the CPU time of the thread that ran it
+    (time.thread_time: what the trial's computation cost, whatever else ran in its chunk or
+    on the machine; on an idle core it is the wall time), returning the seconds of every
+    trial (B,). The first block
     runs on this thread; when it shows the whole to be below INLINE_S, so does the rest.
     Which thread runs a trial never changes its numbers."""
     n = min(threads(), B)
@@ -113,7 +115,7 @@ def _run_block(kernel, b0: int, b1: int, args: tuple, seconds: np.ndarray | None
     if seconds is None:
         kernel(b0, b1, *args)
         return
-    clock = time.perf_counter
+    clock = time.thread_time
     for b in range(b0, b1):
         t0 = clock()
         kernel(b, b + 1, *args)

@@ -38,7 +38,13 @@ def test_every_preset_of_every_group_is_valid(make_cfg, group, option):
     assert validate(cfg) == []
 
 
-@pytest.mark.parametrize("name", EXPERIMENTS)
+# the big sweeps compose hundreds of jobs (~0.15 s each): in `make test-slow`
+BIG = {"mismatch", "table4"}
+
+
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if n in BIG else n for n in EXPERIMENTS]
+)
 def test_every_job_of_every_experiment_is_valid(name):
     """Every job an experiment config sweeps (its hydra.sweeper.params expanded as the
     launcher would) composes and passes the range checks."""

@@ -52,8 +52,8 @@ def kf():
     "params, needle",
     [
         ({"gamma": 5.0}, "gamma=5.0: must be in [0, 1]"),
-        ({"init_pos_std_m": -0.01}, "init_pos_std_m=-0.01: must be > 0 (m)"),
-        ({"birth_vel_std_m_s": 0.0}, "birth_vel_std_m_s=0.0: must be > 0 (m/s)"),
+        ({"init_pos_std_m": -0.01}, "init_pos_std_m=-0.01: must be in (0, 1] (m)"),
+        ({"birth_vel_std_m_s": 0.0}, "birth_vel_std_m_s=0.0: must be in (0, 10] (m/s)"),
         ({"reference_anchor": "grip"}, "reference_anchor='grip': must be grasp or posterior"),
         ({"obs_var_m2": [1e-4, 1e-4]}, "obs_var_m2=[0.0001, 0.0001]: must be 3 variances"),
         ({"force_sign": 2}, "force_sign=2: must be 1 or -1"),

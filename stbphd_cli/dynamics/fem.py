@@ -456,10 +456,10 @@ class Fem:
         b = self.body
         M = b.mass.sum()
         u = np.zeros(b.X.shape[0] * 3)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()  # CPU time, as the filters' times (jit.on_threads)
         for _ in range(steps):
             _ = b.mass @ (b.X + u[b.dofs].T) / M
-        return time.perf_counter() - t0
+        return time.thread_time() - t0
 
     def anchors(self, plan: GripperPlan, k: int, tilt) -> np.ndarray:
         """Displacement a (3N,) of the claw anchor points: rigid with the gripper."""

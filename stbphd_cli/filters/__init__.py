@@ -229,9 +229,9 @@ def run_filter(
     control input is u = F / model.mass + g unless given (N, 3) (mass=auto: F / M_k + g)."""
     check_stream(meas)
     u = control_input(meas.force, model.mass) if u is None else u
-    t0 = time.perf_counter()
+    t0 = time.thread_time()  # CPU time, as jit.on_threads times the chunk kernels
     out = filt.run(u, meas, m0, P0, rng)
-    seconds = time.perf_counter() - t0
+    seconds = time.thread_time() - t0
     kmax = max(1, int(out.n_est.max(initial=0)))
     return Trace(
         out.est[:, :kmax], out.n_est, out.est_cov, out.kl, out.compensated, out.ref, seconds
