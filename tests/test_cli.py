@@ -14,14 +14,14 @@ from stbphd_cli.run import TIMING_COLUMNS
 EXE = Path(sys.executable).with_name("stbphd")
 
 
-def stbphd(*args, cwd, env=None):
+def stbphd(*args, cwd, env=None, timeout=300):
     return subprocess.run(
         [str(EXE), *args],
         cwd=cwd,
         capture_output=True,
         text=True,
         env={**os.environ, **(env or {})},
-        timeout=300,
+        timeout=timeout,
     )
 
 

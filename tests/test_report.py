@@ -196,7 +196,8 @@ def test_report_cli_on_nothing_is_a_clear_error(tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_end_to_end(tmp_path):
-    r = stbphd("reproduce", "--trials", "2", cwd=tmp_path)
+    # every experiment of the design at 2 trials: ~500 jobs, 10-20 min on 2 cores
+    r = stbphd("reproduce", "--trials", "2", cwd=tmp_path, timeout=2700)
     assert r.returncode == 0, r.stderr[-2000:]
     out = tmp_path / "outputs" / "report"
     for t in ("table3", "table4", "table5", "table7"):
