@@ -208,9 +208,13 @@ def test_reproduce_end_to_end(tmp_path):
         f"world={w}, {s} setting" for w in ("ideal", "paper") for s in ("paper", "fair")
     }
     t4 = t4[t4["setting"] == "world=paper, paper setting"].set_index("row")
-    assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct_mean"])
-    paper_figs = [p for p in out.glob("fig_*.png") if not p.name.startswith("fig_sweep_")]
-    assert len(paper_figs) == 1 + 4 + 1 + 1 + 2  # error, 2 x 2 trajectories, gamma, grid, 2 posture
+    assert t4.loc["STB-PHD", "ospa_pct_n"] == 2 and np.isfinite(t4.loc["STB-PHD", "ospa_pct"])
+    paper_figs = [
+        p for p in out.glob("fig_*.png") if not p.name.startswith(("fig_sweep_", "fig_mismatch_"))
+    ]
+    # error, 2 x 2 trajectories, gamma, a grid per world, a posture figure per world
+    assert len(paper_figs) == 1 + 4 + 1 + 2 + 2
+    assert len(list(out.glob("fig_mismatch_*.png"))) >= 10  # one per world knob
     assert {p.with_suffix(".pdf") for p in paper_figs} <= set(out.glob("*.pdf"))
     # TC Time and success come from the posture-corrected runs.
     assert t4.loc["STB-PHD", "success_n"] == 2
