@@ -334,6 +334,25 @@ def take3(buf, o, n, a, c):
     return buf[o : o + n * a * c].reshape((n, a, c)), o + n * a * c
 
 
+@inner
+def write_estimates(w, m, P, J, extract, max_weight, out, b, t):
+    """gm_phd.GmPhd.estimate into step t of trial b: the heaviest component (max_weight) or
+    the components with w > extract (heaviest first; n_est counts them all, est holds the
+    first S), the heaviest's position covariance."""
+    n = 0
+    for j in range(J):
+        if (max_weight and j == 0) or (not max_weight and w[j] > extract):
+            if n < out.est.shape[2]:
+                for q in range(3):
+                    out.est[b, t, n, q] = m[j, q]
+            n += 1
+    out.n_est[b, t] = n
+    if n:
+        for a in range(3):
+            for c in range(3):
+                out.est_cov[b, t, a, c] = P[0, a, c]
+
+
 @njit(cache=True, nogil=True)
 def phd_advance(b0, b1, tau, st, inp, k, out):
     """Trials b0 .. b1 - 1 through the T = inp.avail.shape[1] steps of `inp` (compiled/
@@ -349,7 +368,6 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
     chol(RF, I2, RF, I0, N3)
     tril_inv3(RF, I0, RF, I1)
     logdiag_R = logdiag3(RF, I0)
-    Kb = out.est.shape[2]
     Q, Q_lost = np.empty((1, 6, 6)), np.empty((1, 6, 6))
     for b in range(b0, b1):
         if st.status[b]:
@@ -506,19 +524,7 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         for a in range(6):
                             ref[a] = m[j, a]
                         since = 0.0
-            # gm_phd.GmPhd.estimate: the heaviest, or the components above the threshold
-            n = 0
-            for j in range(J):
-                if (k.max_weight and j == 0) or (not k.max_weight and w[j] > k.extract):
-                    if n < Kb:
-                        for q in range(3):
-                            out.est[b, t, n, q] = m[j, q]
-                    n += 1
-            out.n_est[b, t] = n
-            if n:
-                for a in range(3):
-                    for c in range(3):
-                        out.est_cov[b, t, a, c] = P[0, a, c]
+            write_estimates(w, m, P, J, k.extract, k.max_weight, out, b, t)
         st.J[b] = J
         st.n_res[b] = n_res
         st.since[b] = since

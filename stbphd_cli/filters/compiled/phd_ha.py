@@ -38,7 +38,7 @@ from stbphd_cli.filters.compiled.algebra import (
     predict_one,
     process_noise,
 )
-from stbphd_cli.filters.compiled.phd import phd_update, reduce_mixture
+from stbphd_cli.filters.compiled.phd import phd_update, reduce_mixture, write_estimates
 from stbphd_cli.jit import inner
 
 JACOBI_SWEEPS = 32  # never reached: cyclic Jacobi converges quadratically (<= 4 sweeps seen)
@@ -232,25 +232,6 @@ def predict_mixture(w, m, P, J, last_u, anchor, b_pos, b_vel, tau, Q, k, pw, pm,
                 pP[J, a, c] = k.birth_cov[a, c]
         return J + 1
     return J
-
-
-@inner
-def write_estimates(w, m, P, J, extract, max_weight, out, b, t):
-    """gm_phd.GmPhd.estimate into step t of trial b: the heaviest component (max_weight) or
-    the components with w > extract (heaviest first; n_est counts them all, est holds the
-    first S), the heaviest's position covariance."""
-    n = 0
-    for j in range(J):
-        if (max_weight and j == 0) or (not max_weight and w[j] > extract):
-            if n < out.est.shape[2]:
-                for q in range(3):
-                    out.est[b, t, n, q] = m[j, q]
-            n += 1
-    out.n_est[b, t] = n
-    if n:
-        for a in range(3):
-            for c in range(3):
-                out.est_cov[b, t, a, c] = P[0, a, c]
 
 
 @njit(cache=True, nogil=True)
