@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from stbphd_cli.fields import param, ranges
 from stbphd_cli.plugins import load_plugins
-from stbphd_cli.recordings.readers import RecordingParams
+from stbphd_cli.recordings.schema import RecordingParams
 from stbphd_cli.registry import CONTROLLERS, DYNAMICS, FILTERS
 from stbphd_cli.scoring.grasp import GraspParams
 from stbphd_cli.scoring.metrics import MetricsParams

@@ -18,6 +18,7 @@ UMASK = os.umask(0o022)
 os.umask(UMASK)  # read once: the process's file-creation mask
 
 if TYPE_CHECKING:  # pandas and pyarrow load lazily: `stbphd --help` should not wait for them
+    import numpy as np
     import pandas as pd
 
 
@@ -93,10 +94,12 @@ class ParquetChunks:
         self.schema = None
         self.pending = None  # the chunk being written on the writer thread
 
-    def write(self, df: pd.DataFrame) -> None:
-        """Write `df` as the next row group on a writer thread (Parquet encoding releases the
-        GIL), so it overlaps the computation of the next chunk; one chunk in flight at most
-        (memory stays bounded), its error raised here or by close()."""
+    def write(self, df: pd.DataFrame | dict[str, np.ndarray]) -> None:
+        """Write `df` (a DataFrame, or its columns as 1-D arrays of one length: Arrow takes
+        those without the copy a DataFrame makes) as the next row group on a writer thread
+        (Parquet encoding releases the GIL), so it overlaps the computation of the next
+        chunk; one chunk in flight at most (memory stays bounded), its error raised here or
+        by close(). The arrays must not change until the next write or close."""
         from concurrent.futures import ThreadPoolExecutor
 
         self.wait()
@@ -115,18 +118,24 @@ class ParquetChunks:
                 raise named(e, self.path) from e
 
     def _write(self, df: pd.DataFrame) -> None:
+        import pandas as pd
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        def arrow(schema=None):
+            if isinstance(df, pd.DataFrame):
+                return pa.Table.from_pandas(df, schema=schema, preserve_index=False)
+            return pa.Table.from_pydict(df, schema=schema)
+
         if self.writer is None:
-            table = _with_config(pa.Table.from_pandas(df, preserve_index=False), *self.meta)
+            table = _with_config(arrow(), *self.meta)
             self.schema = table.schema
             # dictionary encoding only where values repeat (counters and flags): on the float
             # columns it costs a third of the writing time and saves nothing
             low = [f.name for f in self.schema if not pa.types.is_floating(f.type)]
             self.writer = pq.ParquetWriter(self.tmp, self.schema, use_dictionary=low)
         else:
-            table = pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
+            table = arrow(self.schema)
         self.writer.write_table(table)
 
     def _stop(self) -> None:

@@ -219,7 +219,7 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
         for trials in chunks(int(cfg.trials), int(cfg.chunk)):
             arrays = run_chunk(job, trials)
             summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
-            steps.write(pd.DataFrame(results.step_columns(arrays, per_step)))
+            steps.write(results.step_columns(arrays, per_step))
             summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
             bar.advance(task, len(trials))
         summary_df = pd.concat(summaries, ignore_index=True)

@@ -24,10 +24,9 @@ reduced.py (`mode: reduced`, for sweeps; the paper's 31^3 body). Choices in docs
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple, Optional
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, Optional
 
 import numpy as np
-import scipy.sparse as sp
 
 from stbphd_cli.dynamics import reduced as rd
 from stbphd_cli.dynamics import tilt_matrix
@@ -39,6 +38,9 @@ from stbphd_cli.sim.gripper import GripperPlan
 from stbphd_cli.sim.meat import MeatCut
 from stbphd_cli.threads import big_solves
 from stbphd_cli.units import GRAVITY, from_cm
+
+if TYPE_CHECKING:  # scipy is imported where it is used: a point-mass run never loads it
+    import scipy.sparse as sp
 
 
 def claws_of(meat: MeatCut, params) -> np.ndarray:
@@ -263,6 +265,7 @@ class Fem:
         congruent, so scikit-fem assembles one cell's 24 x 24 matrix and it is scattered to
         every cell (COO; ~10x faster than assembling each cell at 31^3, and equal to
         scikit-fem's own assembly to rounding -- tested)."""
+        import scipy.sparse as sp
         from skfem import Basis, ElementHex1, ElementVector, MeshHex, asm
         from skfem.models.elasticity import lame_parameters, linear_elasticity
 
@@ -313,6 +316,8 @@ class Fem:
             }
 
         a = cached(Path(params.cache_dir), key, build)
+        import scipy.sparse as sp
+
         return sp.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=tuple(a["shape"])), a[
             "dofs"
         ]
@@ -366,6 +371,8 @@ class Fem:
 
     @classmethod
     def build(cls, params, meat: MeatCut, plan: GripperPlan, tau: float) -> "Fem":
+        import scipy.sparse as sp
+
         h = from_cm(float(params.element_size_cm)) if params.element_size_cm else None
         mesh = body_mesh(meat, int(params.nodes), h)
         X = mesh.p.T.copy()
@@ -522,6 +529,8 @@ class Lattice(Fem):
         """Assembled cell by cell so that surface bonds get their share: each of a cell's 12
         edges carries k / 4 (an interior edge is shared by 4 cells) and each of its 12 face
         diagonals k / 2 (shared by 2); body diagonals carry nothing."""
+        import scipy.sparse as sp
+
         X = mesh.p.T
         n = X.shape[0]
         cells = mesh.t.T  # (Ne, 8)

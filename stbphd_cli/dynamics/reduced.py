@@ -23,11 +23,12 @@ Translation only: a tilting gripper needs the full solve (mode: full).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.linalg import eigh, expm
-from scipy.sparse.linalg import LinearOperator, eigsh
+
+if TYPE_CHECKING:  # scipy is imported where it is used: a point-mass run never loads it
+    import scipy.sparse as sp
 
 from stbphd_cli.units import GRAVITY
 
@@ -69,6 +70,9 @@ def load_vectors(body, mass: np.ndarray | None = None) -> np.ndarray:
 def reference_modes(KK: sp.spmatrix, solve, m_dof: np.ndarray, n_modes: int) -> np.ndarray:
     """The n lowest modes of (K + K_c) phi = omega^2 M phi by shift-invert Lanczos, the
     inverse applied with the given factorisation of K + K_c."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
     n = KK.shape[0]
     OPinv = LinearOperator((n, n), matvec=lambda x: solve(np.asarray(x).ravel()), dtype=float)
     # tol 1e-8: the modes feed a Ritz update, machine precision buys nothing but restarts.
@@ -92,6 +96,8 @@ def ritz_vectors(solve, m_dof: np.ndarray, G: np.ndarray, n_vectors: int) -> np.
     The space holds exactly the response to the loads G c(t) at low frequency, which is all
     the reduced model is driven by; it costs ceil(n / 4) block solves where Lanczos needs
     ~6 n single solves. Returns (3N, <= n_vectors)."""
+    from scipy.linalg import eigh
+
     V = np.empty((G.shape[0], 0))
     X = solve(G)
     while V.shape[1] < n_vectors:
@@ -112,6 +118,8 @@ def ritz(
     """Rayleigh-Ritz in span(V): the n lowest (omega^2, M-normalised modes) of the projected
     problem (V^T (K + K_c) V) y = omega^2 (V^T M V) y. Exact when V holds the true modes; a
     new density field (new M) costs one small dense eigenproblem instead of a new Lanczos."""
+    from scipy.linalg import eigh
+
     Q, _ = np.linalg.qr(V)
     Kr = Q.T @ (KK @ Q)
     Mr = Q.T @ (m_dof[:, None] * Q)
@@ -123,6 +131,8 @@ def reduce(body, beta: float, n_modes: int, tau: float, basis: np.ndarray, solve
     """The reduced model of `body` for its own mass matrix, from a reference basis (modes of
     a reference body of the same mesh, material and claws) enriched with the static
     responses to this body's loads, via Rayleigh-Ritz. `solve` applies (K + K_c)^-1."""
+    from scipy.linalg import expm
+
     KK = body.KKc
     G = load_vectors(body)
     KG = solve(G)

@@ -10,11 +10,12 @@ from __future__ import annotations
 import logging
 import os
 import platform
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import splu
+
+if TYPE_CHECKING:  # scipy is imported where it is used: a point-mass run never loads it
+    import scipy.sparse as sp
 
 from stbphd_cli.threads import big_solves
 
@@ -78,6 +79,7 @@ def available() -> list[str]:
 
 def pardiso_factor(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
     """PARDISO's Cholesky (mtype 2: real SPD, which reads the upper triangle only)."""
+    import scipy.sparse as sp
     from pypardiso import PyPardisoSolver
 
     U = sp.triu(A, format="csr")
@@ -94,6 +96,9 @@ def pardiso_factor(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
 
 def splu_factor(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
     """SuperLU with the options of a symmetric positive definite matrix."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
     return splu(
         sp.csc_matrix(A),
         permc_spec="MMD_AT_PLUS_A",
@@ -122,6 +127,8 @@ def factorize(
             )
     with big_solves():  # a factorisation is big work: the job's share of the cores
         if solver == "cholmod":
+            import scipy.sparse as sp
+
             return cholmod_cholesky()(sp.csc_matrix(A))
         if solver == "pardiso":
             return pardiso_factor(A)

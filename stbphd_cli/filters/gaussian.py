@@ -452,3 +452,11 @@ def last_state_selector(H: np.ndarray, length: int) -> np.ndarray:
     out = np.zeros((d, length * n))
     out[:, -n:] = H
     return out
+
+
+def logsumexp(a, axis: int | None = None):
+    """log sum exp(a) over `axis` (scipy.special.logsumexp, imported at first use: scipy's
+    import is ~0.1 s of every run's start-up, and only the Python reference filters use it)."""
+    from scipy.special import logsumexp as lse
+
+    return lse(a, axis=axis)

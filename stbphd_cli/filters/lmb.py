@@ -38,7 +38,6 @@ from functools import cached_property
 from typing import ClassVar, List
 
 import numpy as np
-from scipy.special import logsumexp
 
 from stbphd_cli.fields import param
 from stbphd_cli.filters import NAN3, NAN33, ChunkFilter, FilterBase, StepOutput
@@ -61,6 +60,7 @@ from stbphd_cli.filters.gaussian import (
     kf_predict,
     kf_update_terms,
     log_likelihoods,
+    logsumexp,
     prune_merge_cap,
     quad,
     updated_means,

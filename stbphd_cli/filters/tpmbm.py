@@ -40,7 +40,6 @@ from dataclasses import dataclass, fields
 from typing import ClassVar
 
 import numpy as np
-from scipy.special import logsumexp
 
 from stbphd_cli.fields import param
 from stbphd_cli.filters import NAN3, NAN33, ChunkFilter, FilterBase, StepOutput
@@ -66,6 +65,7 @@ from stbphd_cli.filters.gaussian import (
     kf_update_terms,
     last_state_selector,
     log_likelihoods,
+    logsumexp,
     quad,
     trajectory_predict,
     updated_means,

@@ -407,9 +407,20 @@ def reading_of(row) -> str:
 
 
 def reading_label(df: pd.DataFrame) -> pd.Series:
-    return pd.Series(
-        [reading_of(r) for r in df.itertuples(index=False)], index=df.index, dtype=object
-    )
+    """reading_of every row, computed once per distinct reading (a run has 10^4-10^6 rows and
+    a handful of readings)."""
+    keys = [k for k in ("filter", *STB_DEFAULTS) if k in df.columns]
+    if not keys or df.empty:
+        return pd.Series(
+            [reading_of(r) for r in df.itertuples(index=False)], index=df.index, dtype=object
+        )
+    group = df.groupby(keys, dropna=False, sort=False).ngroup()
+    first = group.drop_duplicates()
+    labels = {
+        g: reading_of(r)
+        for g, r in zip(first, df.loc[first.index, keys].itertuples(index=False), strict=True)
+    }
+    return group.map(labels).astype(object)
 
 
 def table5(df: pd.DataFrame):

@@ -135,7 +135,13 @@ def positive_definite(C: np.ndarray) -> np.ndarray:
     so eigvalsh is asked only about the rest (it dominates the metrics' time otherwise)."""
     a, b, c = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
     minor2 = a * b - C[:, 0, 1] * C[:, 1, 0]
-    det = np.linalg.det(C) if C.shape[0] else np.zeros(0)
+    # the determinant by cofactors (np.linalg.det's LU costs 5x more here): it only decides
+    # which matrices eigvalsh need not be asked about, so its last bits change no answer
+    det = (
+        a * (b * c - C[:, 1, 2] * C[:, 2, 1])
+        - C[:, 0, 1] * (C[:, 1, 0] * c - C[:, 1, 2] * C[:, 2, 0])
+        + C[:, 0, 2] * (C[:, 1, 0] * C[:, 2, 1] - b * C[:, 2, 0])
+    )
     clear = (a > 0) & (minor2 > 0) & (det > 1e-6 * (a + b + c) ** 3)
     out = clear.copy()
     rest = ~clear
@@ -151,10 +157,12 @@ def nees_batch(first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> np.
 
     B = first.shape[0]
     ok = np.isfinite(first).all(axis=2) & np.isfinite(truth).all(axis=2)
-    if ok.any():
-        ok[ok] = positive_definite(est_cov[ok])
-    e = first[ok] - truth[ok]
-    r = np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0])
+    C, e = est_cov[ok], first[ok] - truth[ok]  # each copied once: 10^5 steps a chunk
+    spd = positive_definite(C)
+    if not spd.all():
+        ok[ok] = spd
+        C, e = C[spd], e[spd]
+    r = np.einsum("ni,ni->n", e, np.linalg.solve(C, e[..., None])[..., 0])
     offsets = np.concatenate([[0], np.cumsum(ok.sum(axis=1))]).astype(np.int64)
     return grouped_means(np.ascontiguousarray(r), offsets) if B else np.zeros(0)
 

@@ -282,6 +282,7 @@ def _offsets(b0, b1, axes, idx, k, phi, amp, fat_z, bone, ratios, out):
     N, J, n = idx.shape[0], k.shape[1], axes.shape[1]
     Pr, Pi = np.empty((n, n)), np.empty((n, n))
     Qr, Qi = np.empty(n), np.empty(n)
+    Cb, Sb = np.empty(n), np.empty(n)
     f = np.empty(N)
     for b in range(b0, b1):
         for i in range(N):
@@ -290,10 +291,11 @@ def _offsets(b0, b1, axes, idx, k, phi, amp, fat_z, bone, ratios, out):
             for q in range(n):
                 Qr[q] = np.cos(k[b, j, 2] * axes[2, q] + phi[b, j])
                 Qi[q] = np.sin(k[b, j, 2] * axes[2, q] + phi[b, j])
+                Cb[q], Sb[q] = np.cos(k[b, j, 1] * axes[1, q]), np.sin(k[b, j, 1] * axes[1, q])
             for qa in range(n):
                 ca, sa = np.cos(k[b, j, 0] * axes[0, qa]), np.sin(k[b, j, 0] * axes[0, qa])
                 for qb in range(n):
-                    cb, sb = np.cos(k[b, j, 1] * axes[1, qb]), np.sin(k[b, j, 1] * axes[1, qb])
+                    cb, sb = Cb[qb], Sb[qb]
                     Pr[qa, qb] = ca * cb - sa * sb
                     Pi[qa, qb] = ca * sb + sa * cb
             for i in range(N):
