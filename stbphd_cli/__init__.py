@@ -11,6 +11,11 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0.0.0+unknown"
 
 
+def cache_home() -> Path:
+    """The user's cache of stbphd: $XDG_CACHE_HOME/stbphd (default ~/.cache/stbphd)."""
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "stbphd"
+
+
 def _numba_cache_dir() -> str:
     """numba's on-disk cache, one directory per state of the package's compiled sources.
     numba re-checks only the file a cached function lives in, so a kernel whose callee in
@@ -21,7 +26,7 @@ def _numba_cache_dir() -> str:
         text = f.read_bytes()
         if b"njit" in text:
             h.update(f.relative_to(src).as_posix().encode() + b"\0" + text)
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "stbphd" / "numba"
+    base = cache_home() / "numba"
     return str(base / h.hexdigest()[:16])
 
 

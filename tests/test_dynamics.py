@@ -133,3 +133,29 @@ def test_same_truth_whatever_the_filter_or_loss(make_cfg):
     ov = ("loss=0.15", "filter=gm_phd", "sensor.force_std=1.0")
     b, _ = simulate(prepare(resolve(make_cfg(*ov))), np.array([2]))
     np.testing.assert_array_equal(a.cog, b.cog)
+
+
+def test_the_lateral_spline_is_scipys_clamped_spline_cached_or_not(tmp_path, monkeypatch):
+    """The plan's lateral path is scipy's clamped CubicSpline to the bit, whether it is built,
+    read back from the on-disk cache, or computed without a writable cache."""
+    from scipy.interpolate import CubicSpline
+
+    from stbphd_cli.sim.gripper import lateral_spline
+
+    wp, T = np.array([[0.0, 0.0], [0.02, -0.01], [0.05, 0.03], [0.04, 0.0]]), 1.3
+    t = np.arange(131) * 0.01
+    s = CubicSpline(np.linspace(0.0, T, 4), wp, bc_type="clamped")
+    want = {"p": s(t), "v": s(t, 1), "a": s(t, 2)}
+    assert np.allclose(want["v"][[0, -1]], 0.0)  # clamped: no lateral speed at the ends
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    built = lateral_spline(wp, T, t)
+    assert len(list((tmp_path / "cache" / "stbphd" / "plans").glob("*.npz"))) == 1
+    again = lateral_spline(wp, T, t)
+    (tmp_path / "file").write_text("not a directory")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "file"))
+    uncached = lateral_spline(wp, T, t)
+    for got in (built, again, uncached):
+        for k in want:
+            assert np.array_equal(got[k], want[k])
+    other = lateral_spline(wp * 2, T, t)  # another key, not the cached entry
+    assert not np.array_equal(other["p"], want["p"])

@@ -3,6 +3,7 @@ how it accelerates at each sample time. A controller may tilt it per step (contr
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import List
 
@@ -68,23 +69,50 @@ def plan_profile(spec: GripperParams, lift_speed: float, T: float, tau: float) -
     """Lift z(t) = z0 + v0 t + a_z t^2 / 2 with v0 = `lift_speed` (m/s); lateral (x, y)
     through `spec.waypoints_cm` offsets at evenly spaced times, a cubic spline clamped to
     zero lateral speed at both ends (so the grasp starts with a pure lift)."""
-    from scipy.interpolate import CubicSpline  # 0.8 s to import: only when a plan is built
-
     n = int(round(T / tau))
     t = np.arange(n + 1) * tau
     az = from_cm(float(spec.lift_accel_cm_s2))
     wp = from_cm(spec.waypoints_cm)
-    spline = CubicSpline(np.linspace(0.0, T, len(wp)), wp, bc_type="clamped")
+    lat = lateral_spline(wp, T, t)
     return PlanProfile(
         t,
-        spline(t),
-        spline(t, 1),
-        spline(t, 2),
+        lat["p"],
+        lat["v"],
+        lat["a"],
         lift_speed * t,
         0.5 * az * t**2,
         lift_speed + az * t,
         az,
     )
+
+
+def lateral_spline(wp: np.ndarray, T: float, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The clamped cubic spline (scipy's CubicSpline) through the waypoints wp (W, 2) at
+    times linspace(0, T, W), and its first two derivatives, at t (n,): {"p", "v", "a"} each
+    (n, 2). Kept on disk (cache.py, keyed by the inputs and the arithmetic identity, under
+    cache_home()/plans): importing scipy.interpolate is ~0.7 s of every run's start-up, the
+    spline a few microseconds; without a writable cache it is computed here every time."""
+    from stbphd_cli import cache_home
+    from stbphd_cli.cache import cached
+    from stbphd_cli.machine import arithmetic_identity
+
+    def build() -> dict[str, np.ndarray]:
+        from scipy.interpolate import CubicSpline
+
+        spline = CubicSpline(np.linspace(0.0, T, len(wp)), wp, bc_type="clamped")
+        return {"p": spline(t), "v": spline(t, 1), "a": spline(t, 2)}
+
+    key = {
+        "what": "clamped cubic spline",
+        "wp": np.asarray(wp, dtype=float).tolist(),
+        "T": float(T),
+        "t": [t.size, float(t[0]), float(t[-1]), hashlib.sha256(t.tobytes()).hexdigest()],
+        "arithmetic": arithmetic_identity(),
+    }
+    try:
+        return cached(cache_home() / "plans", key, build)
+    except OSError:  # a read-only or missing home: no cache, the same numbers
+        return build()
 
 
 def place_plan(prof: PlanProfile, start: np.ndarray) -> GripperPlan:
