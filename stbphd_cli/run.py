@@ -9,6 +9,7 @@ import sys
 import time
 from dataclasses import fields, replace
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pandas as pd
@@ -190,6 +191,24 @@ def chunks(n: int, size: int) -> list[np.ndarray]:
     return [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
 
 
+def ahead(job: Job, parts: list[np.ndarray]) -> Iterator:
+    """run_chunk of each part in turn, the next one computed on a second thread while the
+    caller scores and writes this one (the kernels release the GIL, so one chunk's Python
+    overlaps the other's compiled work): two chunks in memory at most. A trial's numbers do
+    not depend on the thread that runs it (jit.on_threads), nor its time, which is the CPU
+    time of the threads that ran it. The job's set-up (factorisations, bases) is done by
+    warm_up before, so the threads share nothing they write."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
+        nxt = pool.submit(run_chunk, job, parts[0]) if parts else None
+        for i in range(len(parts)):
+            arrays = nxt.result()
+            if i + 1 < len(parts):
+                nxt = pool.submit(run_chunk, job, parts[i + 1])
+            yield arrays
+
+
 def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
     """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary.
     Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
@@ -216,12 +235,11 @@ def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> p
         small_dense(),
     ):
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
-        for trials in chunks(int(cfg.trials), int(cfg.chunk)):
-            arrays = run_chunk(job, trials)
+        for arrays in ahead(job, chunks(int(cfg.trials), int(cfg.chunk))):
             summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
             steps.write(results.step_columns(arrays, per_step))
             summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
-            bar.advance(task, len(trials))
+            bar.advance(task, arrays.size)
         summary_df = pd.concat(summaries, ignore_index=True)
     write_parquet(summary_df, out_dir / "summary.parquet", config_yaml, digest)
     return summary_df
