@@ -1,7 +1,7 @@
 """The statistics that decide the paper's claims (report/stats.py) against scipy, closed
 forms and brute force; their coverage and error rates on simulated data with a fixed seed;
 the design file (report/design.py); and the claims (report/claims.py) on constructed
-summaries where the truth is known: verdicts, coincident methods, timing medians, families."""
+summaries where the truth is known: verdicts, coincident methods, timing minima, families."""
 
 import math
 from dataclasses import dataclass
@@ -336,13 +336,14 @@ def test_table4_verdicts_and_the_coincident_pair(shift, expected):
     assert set(cf["paper"]) == {"agrees" if expected == "supported" else "disagrees"}
 
 
-def test_timing_uses_each_trials_median_over_repeats():
-    """Three runs per method; one run of LMB is 100x slower on every trial (a loaded
-    machine): the per-trial median ignores it and the log ratio is log(1/20)."""
+def test_timing_uses_each_trials_fastest_of_its_repeats():
+    """Three runs per method; two runs of every baseline are 100x slower on every trial (a
+    loaded machine): the per-trial fastest ignores them (a median would not) and the log
+    ratio is log(1/20)."""
     arms = []
     for r in range(3):
         arms.append({"filter": "stb_phd", "comp_time_s": 0.001, "run_dir": f"s{r}"})
-        slow = 100.0 if r == 1 else 1.0
+        slow = 100.0 if r >= 1 else 1.0
         for name in ("lmb", "tpmbm", "phd_ha", "smc_phd"):
             for pred in ("force", "kinematic"):
                 arms.append(

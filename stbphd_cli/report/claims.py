@@ -151,11 +151,15 @@ def paper_trend(metric: str) -> int:
 
 
 def per_trial(arm: pd.DataFrame, metric: str, n: int) -> pd.Series:
-    """An arm's value per (seed, trial) for trials < n; run times: the median over the
-    arm's repeated runs (one per run directory), so no chunk time is ever divided by N."""
+    """An arm's value per (seed, trial) for trials < n; run times: the log of the fastest of
+    the arm's repeated runs (one per run directory), so no chunk time is ever divided by N.
+    The fastest, not the median: what else runs on the machine only ever adds time, so the
+    minimum is the estimate of the computation's own cost (timeit's rule; measured on two
+    `reproduce --quick` runs, the run-to-run sd of a trial's log time is 0.06-0.11 with the
+    minimum of 3 runs against 0.11-0.22 with the median: docs/metrics.md)."""
     a = arm[arm["trial"] < n]
     if metric == "comp_time_s":
-        return np.log(a.groupby(KEYS)[metric].median())
+        return np.log(a.groupby(KEYS)[metric].min())
     return a.set_index(KEYS)[metric]
 
 
@@ -261,7 +265,7 @@ def versus(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
             if spec.controller != "none":
                 text += ", posture-corrected runs (failed grasps last)"
             if spec.timing:
-                text += ", per-trial wall clock (median of repeated runs)"
+                text += ", per-trial CPU time (fastest of repeated runs)"
             else:  # a method that coincides with the subject or another is one method here
                 arms = [(LABELS[spec.subject], subject), *arms]
                 arms = merge_coincident(arms, spec.n, spec.metric, text, notes)
@@ -377,7 +381,7 @@ def trend(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
             setting += f", per-trial fit over {spec.factor} × {' × '.join(spec.covariates)}"
         setting += ", open loop" if spec.controller == "none" else ", posture-corrected runs"
         if spec.timing:
-            setting += ", per-trial wall clock (median of repeated runs)"
+            setting += ", per-trial CPU time (fastest of repeated runs)"
         levels = sorted(grp[spec.factor].unique())
         lo, hi = (sel(grp, **{spec.factor: float(x)}) for x in (levels[0], levels[-1]))
         if not spec.timing and spec.metric != "tc_time_s":
