@@ -29,6 +29,7 @@ T: 5.0            # s, tracking duration (Table 2)
 tau: 0.05         # s, sampling period (Table 2)
 progress: true    # rich progress bar over trials
 chunk: 1024       # trials a chunk (any chunk gives the same numbers; bounds the memory)
+time_runs: 1      # the filter's runs a chunk, a trial's time its fastest (timing experiments: 3)
 force: false      # re-run complete jobs; replace a run directory written by another config
 time_limit_h: 24  # a job estimated (preflight.py) to take longer is refused; raise it to run
 fail_fast: false  # multirun: stop at the first failed job (default: run the rest, report it)

@@ -131,6 +131,13 @@ class RunSchema:
         doc="a job the preflight estimates longer than this is refused (preflight.py)",
     )
     fail_fast: bool = False  # stop a sweep at its first failed job
+    time_runs: int = param(
+        1,
+        ge=1,
+        le=100,
+        doc="runs of each chunk's filter from its priors, back to back: a trial's time is its"
+        " fastest, its numbers the first run's (timing experiments)",
+    )
     repeat: int = param(
         0, ge=0, le=10000, doc="an independent re-run of the same job (timing experiments)"
     )

@@ -39,6 +39,7 @@ RUN = [
     ("los=0.1", "los: no such option; did you mean loss?"),
     ("sensor.forc_std=0.1", "sensor.forc_std: no such option; did you mean sensor.force_std"),
     ("chunk=0", "chunk=0: must be in [1, 65536]"),
+    ("time_runs=0", "time_runs=0: must be in [1, 100]"),
     ("progress=maybe", "progress"),
     ("+foo=1", "+foo=1"),
     ("++bar=2", "++bar=2"),

@@ -142,3 +142,29 @@ def test_chunked_parquet_is_the_whole(tmp_path):
 def test_pairwise_sum_is_numpys(n):
     a = np.random.default_rng(n).normal(size=n) * 1e3
     assert numpy_sum(a) == np.sum(a)
+
+
+@pytest.mark.parametrize("name", ["stb_phd", "smc_phd"])
+def test_time_runs_keeps_the_numbers_and_takes_each_trials_fastest(make_cfg, monkeypatch, name):
+    """time_runs=3 runs each chunk's filter 3 times from its priors: the outputs are the
+    first run's (those of time_runs=1, bit for bit) and each trial's seconds the minimum of
+    its three runs (spied on the timed calls)."""
+    import stbphd_cli.filters.compiled as compiled
+
+    ov = (f"filter={name}", "T=1", "loss=0.2", "sensor.clutter_rate=1")
+    one = run_chunk(prepare(resolve(make_cfg(*ov))), np.arange(5))
+    timed = []
+    real = compiled.advance
+
+    def spy(*args, **kw):
+        s = real(*args, **kw)
+        if kw.get("timed"):
+            timed.append(s.copy())
+        return s
+
+    monkeypatch.setattr(compiled, "advance", spy)
+    three = run_chunk(prepare(resolve(make_cfg(*ov, "time_runs=3"))), np.arange(5))
+    assert len(timed) == 3
+    assert np.array_equal(three.seconds, np.minimum.reduce(timed))
+    for f in ("est", "n_est", "est_cov", "kl"):
+        assert np.array_equal(getattr(one, f), getattr(three, f), equal_nan=True), f

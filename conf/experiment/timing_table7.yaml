@@ -2,7 +2,8 @@
 # Computation time for Table 7's Comp. Time column (STB-PHD over mass x loss): every method timed per trial (chunk=1: each trial
 # is its own chunk, its filter loop timed alone) in `repeat` independent runs of the same
 # job, the repeats outermost so that a change of machine load falls on every method alike.
-# The claims use each trial's fastest of the repeats (conf/claims.yaml); no time is a
+# The claims use each trial's fastest of its runs, back to back (time_runs) and over the
+# repeats (conf/claims.yaml); no time is a
 # chunk's divided by its trial count. `stbphd reproduce` sets trials, repeats and seed and
 # runs these jobs one at a time whatever --jobs says.
 #   stbphd run -m experiment=timing_table7 repeat=0,1,2
@@ -11,6 +12,7 @@ defaults:
 
 tag: timing_table7
 chunk: 1
+time_runs: 3  # each trial's filter run 3 times back to back, its time the fastest
 trials: 10
 hydra:
   sweep:

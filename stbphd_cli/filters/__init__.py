@@ -157,17 +157,18 @@ class ChunkFilter(FilterBase):
         return np.broadcast_to([self.model.q, self.q_miss], (B, 2)).copy()  # type: ignore[attr-defined]
 
     def run_chunk(
-        self, inp: ChunkInputs, m0: np.ndarray, P0: np.ndarray, slots: int = 4
+        self, inp: ChunkInputs, m0: np.ndarray, P0: np.ndarray, slots: int = 4, runs: int = 1
     ) -> tuple[ChunkOutputs, np.ndarray]:
         """B whole streams from the priors m0 (B, 6), P0 (6, 6) (compiled.run_streams), and
-        each trial's seconds (B,)."""
+        each trial's seconds (B,), the fastest of `runs` runs."""
 
         def init(rows: np.ndarray):
             return self.initial_state(m0[rows], P0, inp.seeds[rows])  # type: ignore[attr-defined]
 
         cap = int(self.cap)  # type: ignore[attr-defined]
         tau = self.model.tau  # type: ignore[attr-defined]
-        return run_streams(self.KERNEL, init, tau, inp, self.constants(), min(slots, cap), cap)  # type: ignore[attr-defined]
+        k = self.constants()  # type: ignore[attr-defined]
+        return run_streams(self.KERNEL, init, tau, inp, k, min(slots, cap), cap, runs)
 
     def run(
         self,

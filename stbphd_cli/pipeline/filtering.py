@@ -93,8 +93,9 @@ def run_filter(
     job: Job, meas: MeasurementBatch, m0: np.ndarray, mass: np.ndarray, trials, online=None
 ) -> tuple[ChunkOutputs, np.ndarray]:
     """The job's filter over the chunk's streams from the priors m0 (B, 6): its outputs and
-    each trial's own seconds (B,)."""
-    return job.filt.run_chunk(inputs(job, meas, mass, trials, online), m0, job.P0, slots=4)
+    each trial's own seconds (B,): the fastest of spec.time_runs runs."""
+    inp = inputs(job, meas, mass, trials, online)
+    return job.filt.run_chunk(inp, m0, job.P0, slots=4, runs=job.spec.time_runs)
 
 
 __all__ = ["run_filter", "inputs", "process_noise", "told_force_variance", "seed_of"]

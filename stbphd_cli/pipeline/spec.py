@@ -59,6 +59,7 @@ class TrialSpec:
     tau: float
     seed: int
     online_mass: bool = False
+    time_runs: int = 1  # the filter's runs a chunk, its fastest timed (config.py)
 
     @property
     def steps(self) -> int:
@@ -75,6 +76,7 @@ def resolve(cfg: DictConfig | TrialSpec) -> TrialSpec:
         tau=float(cfg.tau),
         seed=int(cfg.seed),
         online_mass=cfg.get("mass") == "auto",
+        time_runs=int(cfg.get("time_runs", 1)),
     )
 
 

@@ -93,15 +93,23 @@ def advance(
 
 def run_streams(
     kernel, init: Callable[[np.ndarray], tuple], tau: float, inp: ChunkInputs, k, slots: int,
-    cap: int,
+    cap: int, runs: int = 1,
 ) -> tuple[ChunkOutputs, np.ndarray]:  # fmt: skip
     """Every trial's whole stream from its prior (init(rows) -> the state of those trials)
     with `slots` estimate slots a step, and each trial's seconds (B,); a trial that extracts
     more at some step is run again from its prior with `cap` slots (the same numbers: a
-    trial's stream depends on nothing else), so the outputs hold every estimate."""
+    trial's stream depends on nothing else), so the outputs hold every estimate.
+    runs > 1: the chunk runs again from its priors runs - 1 times, each trial's seconds the
+    fastest of its runs (other work on the machine only adds time; timeit's rule) and its
+    numbers the first run's (a rerun gives the same: it is a function of its inputs)."""
     B, T = inp.avail.shape
     out = ChunkOutputs.empty(B, T, slots)
     seconds = advance(kernel, tau, init(np.arange(B)), inp, k, out, timed=True)
+    for _ in range(runs - 1):
+        again = advance(
+            kernel, tau, init(np.arange(B)), inp, k, ChunkOutputs.empty(B, T, slots), timed=True
+        )
+        seconds = np.minimum(seconds, again)
     over = np.flatnonzero((out.n_est > slots).any(axis=1))
     if over.size == 0 or slots >= cap:
         return out, seconds
