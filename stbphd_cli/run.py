@@ -197,9 +197,14 @@ def ahead(job: Job, parts: list[np.ndarray]) -> Iterator:
     overlaps the other's compiled work): two chunks in memory at most. A trial's numbers do
     not depend on the thread that runs it (jit.on_threads), nor its time, which is the CPU
     time of the threads that ran it. The job's set-up (factorisations, bases) is done by
-    warm_up before, so the threads share nothing they write."""
+    warm_up before, so the threads share nothing they write. A timing run (time_runs > 1)
+    runs its chunks one after another instead: its trials are timed with nothing beside
+    them (on a 2-core machine the other chunk's work would share the cache and the cores)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    if job.spec.time_runs > 1:
+        yield from (run_chunk(job, p) for p in parts)
+        return
     with ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
         nxt = pool.submit(run_chunk, job, parts[0]) if parts else None
         for i in range(len(parts)):

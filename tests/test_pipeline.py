@@ -168,3 +168,24 @@ def test_time_runs_keeps_the_numbers_and_takes_each_trials_fastest(make_cfg, mon
     assert np.array_equal(three.seconds, np.minimum.reduce(timed))
     for f in ("est", "n_est", "est_cov", "kl"):
         assert np.array_equal(getattr(one, f), getattr(three, f), equal_nan=True), f
+
+
+@pytest.mark.parametrize("time_runs, thread", [(1, "stbphd-chunk"), (3, "MainThread")])
+def test_chunks_run_ahead_except_in_a_timing_run(make_cfg, monkeypatch, time_runs, thread):
+    """run.ahead computes the next chunk on its own thread, except when the trials are being
+    timed (time_runs > 1): then each chunk runs alone, in order, on the caller's thread."""
+    import threading
+
+    from stbphd_cli import run
+
+    job = prepare(resolve(make_cfg("trials=3", "chunk=1", f"time_runs={time_runs}", "T=1")))
+    names, real = [], run.run_chunk
+
+    def spy(j, part):
+        names.append(threading.current_thread().name)
+        return real(j, part)
+
+    monkeypatch.setattr(run, "run_chunk", spy)
+    out = list(run.ahead(job, run.chunks(3, 1)))
+    assert [a.trial.tolist() for a in out] == [[0], [1], [2]]
+    assert all(n.startswith(thread) for n in names) and len(names) == 3
