@@ -30,7 +30,9 @@ experiments:
   table5: {design: 200, quick: 6, pilot: 20, cap: 200}
   table7: {design: 100, quick: 3, pilot: 10, cap: 100}
   mismatch: {design: 30, quick: 3, pilot: 10, cap: 30}
-  timing_table4: {design: 10, quick: 6, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  # timing_table4 quick at the design's 10 trials: at 6 two quick runs split on one
+  # borderline computation-time row (equivalent / undecided), and 10 cost ~10 s more
+  timing_table4: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
   timing_table5: {design: 40, quick: 20, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
   timing_table7: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
 
