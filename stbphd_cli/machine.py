@@ -30,8 +30,29 @@ def _numpy_simd() -> list[str]:
     return list(mu.__cpu_baseline__) + [t for t in mu.__cpu_dispatch__ if feats.get(t)]
 
 
+def _load_scipy_blas() -> None:
+    """Load scipy's BLAS library if scipy is installed, so that the identity names it whether
+    or not this process has imported scipy yet (a point-mass run imports it late or never,
+    the FEM early). A wheel's bundled OpenBLAS is loaded by path (3 ms, where importing
+    scipy.linalg costs 0.2 s); another install's BLAS by importing scipy.linalg."""
+    import ctypes
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.find_spec("scipy")
+    if spec is None or spec.origin is None:
+        return
+    found = sorted((Path(spec.origin).parent.parent / "scipy.libs").glob("libscipy_openblas*.so*"))
+    if found:
+        ctypes.CDLL(str(found[0]))
+    else:
+        import scipy.linalg  # noqa: F401
+
+
 def _blas() -> list[str]:
     from threadpoolctl import threadpool_info
+
+    _load_scipy_blas()
 
     return sorted(
         f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"

@@ -189,3 +189,21 @@ def test_parquet_data_equals_the_golden_copy(make_cfg, tmp_path, name):
             assert_within_rounding(
                 got, want, lambda c: tolerance(name, c, make_cfg), f"{name}.{part}"
             )
+
+
+def test_the_identity_does_not_depend_on_what_was_imported_first():
+    """The identity names scipy's BLAS whether or not the process has imported scipy yet (a
+    point-mass run loads it late, after the plan cache has asked for the identity): else the
+    golden copies would be compared within rounding on the very machine that wrote them."""
+    import subprocess
+    import sys
+
+    code = "{}import json; from stbphd_cli.machine import arithmetic_identity as a; "
+    code += "print(json.dumps(a()))"
+    out = [
+        subprocess.run(
+            [sys.executable, "-c", code.format(first)], capture_output=True, text=True, check=True
+        ).stdout
+        for first in ("import numpy; ", "import scipy.linalg; ")
+    ]
+    assert out[0] == out[1] and json.loads(out[0]) == identity()
