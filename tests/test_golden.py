@@ -10,11 +10,15 @@ golden column must still be there with the same values.
 Regenerate (only when a change of numbers is intended and said so):
     STBPHD_WRITE_GOLDEN=1 .venv/bin/python -m pytest tests/test_golden.py
 
-Last regenerated for issues 24 and 25, by intent: every random number now comes from the
-counter-based draws (draws.py: a function of seed, trial and stream, so no longer from
-SeedSequence children), the F/T and camera chains are the calibrated world's, and the PHD
-filters' default extraction is the heaviest component (filter.extract=max_weight). Before
-that, once for issue 23 (the copies had come from another CPU's arithmetic).
+Last regenerated for issue 24, by intent: NEES by the covariance's Cholesky factor in a
+compiled kernel (scoring/kernels.trial_nees) instead of numpy's batched solve (a third of
+the scoring's time); only the nees column moved, by at most 1.6e-15 relative, in 4 of the
+13 runs (the copies also gained the columns added since). Before that for issues 24 and
+25: every random number now comes from the counter-based draws (draws.py: a function of
+seed, trial and stream, so no longer from SeedSequence children), the F/T and camera
+chains are the calibrated world's, and the PHD filters' default extraction is the heaviest
+component (filter.extract=max_weight). Before that, once for issue 23 (the copies had come
+from another CPU's arithmetic).
 """
 
 import json

@@ -69,3 +69,38 @@ def test_nees_of_a_consistent_estimator_is_the_dimension():
     assert nees(est, np.broadcast_to(P, (truth.shape[0], 3, 3)), truth) == pytest.approx(
         3.0, rel=0.02
     )
+
+
+def test_nees_batch_equals_solve_and_leaves_out_what_is_not_positive_definite():
+    """trial_nees's Cholesky form against numpy's solve, step by step; a step whose
+    covariance is singular, indefinite or NaN, or whose estimate or truth is NaN, is left
+    out; a trial with none left is NaN."""
+    from stbphd_cli.scoring.metrics import nees_batch
+
+    rng = np.random.default_rng(3)
+    B, N = 4, 50
+    A = rng.normal(size=(B, N, 3, 3))
+    cov = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(3)
+    first, truth = rng.normal(size=(B, N, 3)), rng.normal(size=(B, N, 3))
+    cov[0, 3] = np.diag([1.0, 0.0, 1.0])  # singular
+    cov[0, 4] = np.diag([1.0, -2.0, 1.0])  # indefinite
+    cov[0, 5, 2, 2] = np.nan
+    first[1, 7] = np.nan
+    truth[2, 9, 1] = np.nan
+    first[3] = np.nan  # no estimate at all
+    want = np.full(B, np.nan)
+    for b in range(B):
+        r = []
+        for t in range(N):
+            if not (np.isfinite(first[b, t]).all() and np.isfinite(truth[b, t]).all()):
+                continue
+            if not (np.isfinite(cov[b, t]).all() and np.linalg.eigvalsh(cov[b, t]).min() > 0):
+                continue
+            e = first[b, t] - truth[b, t]
+            r.append(e @ np.linalg.solve(cov[b, t], e))
+        want[b] = np.mean(r) if r else np.nan
+    got = nees_batch(first, cov, truth)
+    assert np.isnan(got[3]) and np.isnan(want[3])
+    np.testing.assert_allclose(got[:3], want[:3], rtol=1e-12)
+    # each trial's number is its own: the same alone as in the batch
+    assert nees_batch(first[1:2], cov[1:2], truth[1:2])[0] == got[1]

@@ -153,6 +153,44 @@ def trial_metrics(b0, b1, est, n_est, truth, c, p, window, err, o, g, out):
             out[b, 2] = (pairwise_sum(da, 0, na) / na + pairwise_sum(dt, 0, ns) / ns) ** q
 
 
+@njit(cache=True, nogil=True)
+def trial_nees(b0, b1, first, cov, truth, out):
+    """Trials b0 .. b1 - 1: out[b] the mean over trial b's steps with a finite estimate and
+    truth of e^T P^-1 e (e = first - truth), P = cov[b, t] (its lower triangle) by its
+    Cholesky factor L: e^T P^-1 e = |L^-1 e|^2 (Golub & Van Loan 2013, Sec. 4.2). A step
+    whose P has no Cholesky factor (not positive definite: a pivot <= 0 or NaN) is left out;
+    NaN if no step is left. first, truth (B, N, 3), cov (B, N, 3, 3), out (B,)."""
+    N = first.shape[1]
+    r = np.empty(N)
+    for b in range(b0, b1):
+        n = 0
+        for t in range(N):
+            e0 = first[b, t, 0] - truth[b, t, 0]
+            e1 = first[b, t, 1] - truth[b, t, 1]
+            e2 = first[b, t, 2] - truth[b, t, 2]
+            if not (np.isfinite(e0) and np.isfinite(e1) and np.isfinite(e2)):
+                continue
+            P = cov[b, t]
+            if not P[0, 0] > 0:
+                continue
+            l00 = np.sqrt(P[0, 0])
+            l10, l20 = P[1, 0] / l00, P[2, 0] / l00
+            d11 = P[1, 1] - l10 * l10
+            if not d11 > 0:
+                continue
+            l11 = np.sqrt(d11)
+            l21 = (P[2, 1] - l20 * l10) / l11
+            d22 = P[2, 2] - l20 * l20 - l21 * l21
+            if not d22 > 0:
+                continue
+            y0 = e0 / l00
+            y1 = (e1 - l10 * y0) / l11
+            y2 = (e2 - l20 * y0 - l21 * y1) / np.sqrt(d22)
+            r[n] = y0 * y0 + y1 * y1 + y2 * y2
+            n += 1
+        out[b] = pairwise_sum(r, 0, n) / n if n else np.nan
+
+
 @njit(cache=True)
 def grouped_means(values, offsets):
     """Mean of values[offsets[i] : offsets[i + 1]] in numpy's order (NaN if empty): (G,)."""

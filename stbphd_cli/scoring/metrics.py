@@ -99,18 +99,10 @@ def atcd(est_first: np.ndarray, truth: np.ndarray, window: int) -> float:
 
 def nees(est_first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> float:
     """Mean normalised estimation error squared e^T P^-1 e over steps with an estimate
-    (Bar-Shalom et al. 2001, Sec. 5.4): 3 for a consistent 3-D position estimate. Steps whose
-    covariance is not positive definite (a filter reporting zero uncertainty) are left out:
-    their NEES is undefined."""
-    ok = np.isfinite(est_first).all(axis=1)
-    if ok.any():
-        ok[ok] = np.linalg.eigvalsh(est_cov[ok]).min(axis=1) > 0
-    if not ok.any():
-        return float("nan")
-    e = est_first[ok] - truth[ok]
-    return float(
-        np.mean(np.einsum("ni,ni->n", e, np.linalg.solve(est_cov[ok], e[..., None])[..., 0]))
-    )
+    (Bar-Shalom et al. 2001, Sec. 5.4): 3 for a consistent 3-D position estimate. est_first
+    (N, 3), est_cov (N, 3, 3), truth (N, 3). Steps whose covariance is not positive definite
+    (a filter reporting zero uncertainty) are left out: their NEES is undefined."""
+    return float(nees_batch(est_first[None], est_cov[None], truth[None])[0])
 
 
 SUMMARY = (
@@ -128,43 +120,23 @@ SUMMARY = (
 )
 
 
-def positive_definite(C: np.ndarray) -> np.ndarray:
-    """Whether each symmetric 3x3 of C (R, 3, 3) has a positive smallest eigenvalue (what
-    np.linalg.eigvalsh says). A matrix whose leading minors are positive with det >
-    1e-6 trace^3 has lambda_min / lambda_max >= det / trace^3 > 1e-6, far above rounding,
-    so eigvalsh is asked only about the rest (it dominates the metrics' time otherwise)."""
-    a, b, c = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
-    minor2 = a * b - C[:, 0, 1] * C[:, 1, 0]
-    # the determinant by cofactors (np.linalg.det's LU costs 5x more here): it only decides
-    # which matrices eigvalsh need not be asked about, so its last bits change no answer
-    det = (
-        a * (b * c - C[:, 1, 2] * C[:, 2, 1])
-        - C[:, 0, 1] * (C[:, 1, 0] * c - C[:, 1, 2] * C[:, 2, 0])
-        + C[:, 0, 2] * (C[:, 1, 0] * C[:, 2, 1] - b * C[:, 2, 0])
-    )
-    clear = (a > 0) & (minor2 > 0) & (det > 1e-6 * (a + b + c) ** 3)
-    out = clear.copy()
-    rest = ~clear
-    if rest.any():
-        out[rest] = np.linalg.eigvalsh(C[rest]).min(axis=1) > 0
-    return out
-
-
 def nees_batch(first: np.ndarray, est_cov: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """`nees` of B trials at once: first (B, N, 3), est_cov (B, N, 3, 3), truth (B, N, 3)
-    -> (B,). The steps without a truth are left out, as summarize does."""
-    from stbphd_cli.scoring.kernels import grouped_means
+    """`nees` of B trials at once (scoring/kernels.trial_nees): first (B, N, 3), est_cov
+    (B, N, 3, 3), truth (B, N, 3) -> (B,). The steps without a truth are left out, as
+    summarize does."""
+    from stbphd_cli.jit import on_threads
+    from stbphd_cli.scoring.kernels import trial_nees
 
-    B = first.shape[0]
-    ok = np.isfinite(first).all(axis=2) & np.isfinite(truth).all(axis=2)
-    C, e = est_cov[ok], first[ok] - truth[ok]  # each copied once: 10^5 steps a chunk
-    spd = positive_definite(C)
-    if not spd.all():
-        ok[ok] = spd
-        C, e = C[spd], e[spd]
-    r = np.einsum("ni,ni->n", e, np.linalg.solve(C, e[..., None])[..., 0])
-    offsets = np.concatenate([[0], np.cumsum(ok.sum(axis=1))]).astype(np.int64)
-    return grouped_means(np.ascontiguousarray(r), offsets) if B else np.zeros(0)
+    out = np.empty(first.shape[0])
+    on_threads(
+        trial_nees,
+        first.shape[0],
+        np.ascontiguousarray(first),
+        np.ascontiguousarray(est_cov),
+        np.ascontiguousarray(truth),
+        out,
+    )
+    return out
 
 
 def summarize_batch(
