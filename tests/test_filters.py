@@ -135,3 +135,16 @@ def test_trials_are_deterministic(make_cfg):
     assert sa == pytest.approx(sb, nan_ok=True)
     c = run_trial(cfg, 4)
     assert not np.allclose(np.nan_to_num(a[2].est), np.nan_to_num(c[2].est))
+
+
+def test_the_gate_is_scipys_chi_square_quantile_bit_for_bit():
+    """gate_threshold computes chi2.ppf through scipy.special (scipy.stats costs 1 s to
+    import): the same number to the last bit over probabilities and dimensions."""
+    from scipy.stats import chi2
+
+    from stbphd_cli.filters.common import gate_threshold
+
+    for dim in (1, 2, 3, 6):
+        for prob in np.linspace(0.001, 0.99999, 301):
+            assert gate_threshold(prob, dim) == float(chi2.ppf(prob, df=dim))
+    assert gate_threshold(0.95, 3) == pytest.approx(7.814727903251178, rel=1e-15)

@@ -161,10 +161,12 @@ def clutter_intensity(p: DetectionParams) -> float:
 
 def gate_threshold(prob: float, dim: int = 3) -> float:
     """The squared Mahalanobis distance inside which an observation of dimension `dim` falls
-    with probability `prob`: the chi-square quantile chi2_dim^-1(prob)."""
-    from scipy.stats import chi2  # scipy.stats is slow to import; only filters that gate need it
+    with probability `prob`: the chi-square quantile chi2_dim^-1(prob) = 2 P^-1(dim / 2, prob),
+    P the regularised lower incomplete gamma function: what scipy.stats.chi2.ppf computes,
+    bit for bit (its _ppf), without importing scipy.stats (1 s; scipy.special 0.2 s)."""
+    from scipy.special import gammaincinv
 
-    return float(chi2.ppf(float(prob), df=dim))
+    return float(2.0 * gammaincinv(dim / 2, float(prob)))
 
 
 def mahalanobis2(Y: np.ndarray, S: np.ndarray) -> np.ndarray:
