@@ -203,3 +203,40 @@ def test_two_processes_building_the_same_entry(tmp_path):
     assert results == [float(np.arange(1000.0).sum())] * 2
     assert counter.read_text() == "x"  # built once; the other waited on the lock and loaded it
     assert load_entry(entry_path(tmp_path, {"what": "test", "n": 1})) is not None
+
+
+def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch):
+    """commands/run.parse_each_yaml_once (a sweep's YAML files parsed once, not per job)
+    changes no composed config: a sweep's jobs composed with and without it give the same
+    YAML, hydra node included; a file that does not parse still fails naming the file."""
+    import yaml
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from stbphd_cli.commands import config_dir
+    from stbphd_cli.commands.run import parse_each_yaml_once
+    from stbphd_cli.config import register_configs
+
+    register_configs()
+    jobs = [
+        ["experiment=mismatch", f"mismatch={m}", f"reading={r}", "gamma=0.7"]
+        for m in ("none", "camera_noise_2", "pair_mass_error_0.01__ft_bias_0.5")
+        for r in ("default", "paper")
+    ] + [["experiment=table4", "filter=lmb", "controller=posture", "world=paper"]]
+
+    def composed() -> list[str]:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            return [
+                OmegaConf.to_yaml(compose("config", overrides=j, return_hydra_config=True))
+                for j in jobs * 2  # the second pass from what the first one parsed
+            ]
+
+    before = composed()
+    monkeypatch.setattr(OmegaConf, "load", OmegaConf.load)  # restored after the test
+    parse_each_yaml_once()
+    assert getattr(OmegaConf.load, "shared", False)
+    assert composed() == before
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: [1, 2\n")
+    with pytest.raises(yaml.YAMLError, match="bad.yaml"):
+        OmegaConf.load(bad)

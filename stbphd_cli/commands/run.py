@@ -372,6 +372,48 @@ def compose_each_job_once() -> None:
     ConfigLoaderImpl.load_sweep_config = load_sweep_config
 
 
+def parse_each_yaml_once() -> None:
+    """Hydra composes every job of a sweep from the same YAML files and parses each of them
+    again for every job (PyYAML in Python: ~35 % of a composition). Keep each file's parsed
+    content, keyed by its text, and build the config from a copy of it as OmegaConf.load
+    does after parsing (omegaconf 2.3): the same config, since parsing is a function of the
+    text. A file that does not parse is handed to OmegaConf.load itself, whose error names
+    the file."""
+    import copy
+    import io
+
+    import yaml
+    from omegaconf import OmegaConf
+    from omegaconf._utils import get_yaml_loader
+
+    original = OmegaConf.load
+    if getattr(original, "shared", False):
+        return
+    parsed: dict = {}
+
+    def load(file_):
+        if isinstance(file_, (str, os.PathLike)):
+            with io.open(os.path.abspath(file_), encoding="utf-8") as f:
+                text = f.read()
+        elif hasattr(file_, "read") and hasattr(file_, "seek"):
+            text = file_.read()
+            file_.seek(0)
+        else:
+            return original(file_)
+        if text not in parsed:
+            try:
+                parsed[text] = yaml.load(text, Loader=get_yaml_loader())
+            except yaml.YAMLError:
+                return original(file_)
+        obj = parsed[text]
+        if obj is not None and not isinstance(obj, (list, dict, str)):
+            return original(file_)
+        return OmegaConf.create() if obj is None else OmegaConf.create(copy.deepcopy(obj))
+
+    load.shared = True
+    OmegaConf.load = load
+
+
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
@@ -392,6 +434,8 @@ def main(argv: list[str]) -> int:
     plain = not (args.config_path or args.config_name or args.config_dir)
     if launches and plain and not args.multirun and not args.experimental_rerun:
         return run_once(args.overrides)
+    if launches and args.multirun:
+        parse_each_yaml_once()
     if launches:
         problem = preflight(args.overrides, args.multirun) or app_config(args, plain)
         if problem:
