@@ -345,11 +345,10 @@ def run_once(overrides: list[str]) -> int:
 def compose_each_job_once() -> None:
     """Hydra's sweeper composes every job to check the batch (Sweeper.validate_batch_is_legal)
     and the basic launcher composes it again to run it, ~0.15 s each: keep the first
-    composition of a (master config, overrides) pair and hand out copies of it, with the
-    master's resolver cache as Hydra copies it. The same config either way (a composition
-    is a function of its overrides); the second use frees it."""
-    import copy
-
+    composition of a (master config, overrides) pair and hand it to the second call, with
+    the master's resolver cache as Hydra copies it. The same config either way (a
+    composition is a function of its overrides); not a copy, since the check discards its
+    result unread; the second use frees it."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from omegaconf import OmegaConf
 
@@ -363,7 +362,7 @@ def compose_each_job_once() -> None:
         cfg = kept.pop(key, None)
         if cfg is None:
             cfg = original(self, master_config, sweep_overrides)
-            kept[key] = copy.deepcopy(cfg)
+            kept[key] = cfg
             return cfg
         OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg
