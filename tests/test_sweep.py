@@ -206,15 +206,17 @@ def test_two_processes_building_the_same_entry(tmp_path):
 
 
 def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch):
-    """commands/run.parse_each_yaml_once (a sweep's YAML files parsed once, not per job)
-    changes no composed config: a sweep's jobs composed with and without it give the same
+    """commands/run.parse_each_yaml_once (a sweep's YAML files parsed once, not per job) and
+    copy_sources_shallowly (the config repository copied shallowly per composition) change
+    no composed config: a sweep's jobs composed with and without it give the same
     YAML, hydra node included; a file that does not parse still fails naming the file."""
     import yaml
     from hydra import compose, initialize_config_dir
+    from hydra._internal.config_repository import CachingConfigRepository
     from omegaconf import OmegaConf
 
     from stbphd_cli.commands import config_dir
-    from stbphd_cli.commands.run import parse_each_yaml_once
+    from stbphd_cli.commands.run import copy_sources_shallowly, parse_each_yaml_once
     from stbphd_cli.config import register_configs
 
     register_configs()
@@ -232,9 +234,13 @@ def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch)
             ]
 
     before = composed()
-    monkeypatch.setattr(OmegaConf, "load", OmegaConf.load)  # restored after the test
+    # restored after the test
+    monkeypatch.setattr(OmegaConf, "load", OmegaConf.load)
+    monkeypatch.setattr(CachingConfigRepository, "__init__", CachingConfigRepository.__init__)
     parse_each_yaml_once()
+    copy_sources_shallowly()
     assert getattr(OmegaConf.load, "shared", False)
+    assert getattr(CachingConfigRepository.__init__, "shared", False)
     assert composed() == before
     bad = tmp_path / "bad.yaml"
     bad.write_text("a: [1, 2\n")

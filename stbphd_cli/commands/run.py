@@ -371,6 +371,27 @@ def compose_each_job_once() -> None:
     ConfigLoaderImpl.load_sweep_config = load_sweep_config
 
 
+def copy_sources_shallowly() -> None:
+    """Every composition wraps the config repository in a CachingConfigRepository, which
+    deep-copies it (its sources, the config store's structured configs with them: ~7 % of a
+    composition) only so that re-initialising its search path cannot touch the original;
+    but ConfigRepository.initialize_sources rebinds its `sources` to a new list of new
+    sources, so a shallow copy keeps the original as untouched (hydra-core 1.3)."""
+    import copy
+
+    from hydra._internal.config_repository import CachingConfigRepository
+
+    if getattr(CachingConfigRepository.__init__, "shared", False):
+        return
+
+    def __init__(self, delegate) -> None:
+        self.delegate = copy.copy(delegate)
+        self.cache = {}
+
+    __init__.shared = True
+    CachingConfigRepository.__init__ = __init__
+
+
 def parse_each_yaml_once() -> None:
     """Hydra composes every job of a sweep from the same YAML files and parses each of them
     again for every job (PyYAML in Python: ~35 % of a composition). Keep each file's parsed
@@ -435,6 +456,7 @@ def main(argv: list[str]) -> int:
         return run_once(args.overrides)
     if launches and args.multirun:
         parse_each_yaml_once()
+        copy_sources_shallowly()
     if launches:
         problem = preflight(args.overrides, args.multirun) or app_config(args, plain)
         if problem:
