@@ -214,12 +214,15 @@ def ahead(job: Job, parts: list[np.ndarray]) -> Iterator:
             yield arrays
 
 
-def run_job(cfg: DictConfig, out_dir: Path, console: Console | None = None) -> pd.DataFrame:
+def run_job(
+    cfg: DictConfig, out_dir: Path, console: Console | None = None, digest: str | None = None
+) -> pd.DataFrame:
     """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary.
     Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
-    so memory stays bounded for any trial count."""
+    so memory stays bounded for any trial count. digest: sweep.job_hash(cfg), if the caller
+    has it already."""
     console = console or Console(stderr=True)
-    config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), sweep.job_hash(cfg)
+    config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), digest or sweep.job_hash(cfg)
     job = prepare(resolve(cfg))
     with small_dense():  # a trial's algebra is small: one BLAS thread (threads.py)
         warm_up(job, cfg)
@@ -281,14 +284,15 @@ def _task(cfg: DictConfig, hc, out_dir: Path, overrides: list[str], multirun: bo
     console = Console(stderr=True)
     if sweep.clean_temp(out_dir):
         log.info("removed temporary files of an earlier, interrupted run of this job")
+    digest = sweep.job_hash(cfg)
     if multirun:
         log.info(sweep.progress_line(out_dir.parent, hc.job.num, overrides))
-        if not cfg.force and sweep.is_complete(out_dir, sweep.job_hash(cfg)):
+        if not cfg.force and sweep.is_complete(out_dir, digest):
             sweep.write_status(out_dir, "skipped", overrides)
             log.info("skipped: %s is complete (force=true re-runs it)", out_dir)
             return
     try:
-        df = run_job(cfg, out_dir, console)
+        df = run_job(cfg, out_dir, console, digest)
     except Exception as e:
         if not multirun or cfg.fail_fast:
             raise
