@@ -454,16 +454,15 @@ def main(argv: list[str]) -> int:
     plain = not (args.config_path or args.config_name or args.config_dir)
     if launches and plain and not args.multirun and not args.experimental_rerun:
         return run_once(args.overrides)
-    if launches and args.multirun:
+    if launches and args.multirun:  # a sweep composes many jobs: compose each one cheaply
         parse_each_yaml_once()
         copy_sources_shallowly()
+        compose_each_job_once()
     if launches:
         problem = preflight(args.overrides, args.multirun) or app_config(args, plain)
         if problem:
             return fail(problem)
     sys.argv = [sys.argv[0], *argv]
-    if args.multirun:
-        compose_each_job_once()
     app = hydra.main(config_path=config_dir(), config_name="config", version_base="1.3")(task)
     FAILED.clear()
     app()
