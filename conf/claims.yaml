@@ -30,10 +30,11 @@ experiments:
   table5: {design: 200, quick: 6, pilot: 20, cap: 200}
   table7: {design: 100, quick: 3, pilot: 10, cap: 100}
   mismatch: {design: 30, quick: 3, pilot: 10, cap: 30}
-  # timing_table4 quick at the design's 10 trials: at 6 two quick runs split on one
-  # borderline computation-time row (equivalent / undecided), and 10 cost ~10 s more
+  # The timing experiments' quick trials are the design's (only the repeats are fewer): at 6
+  # (timing_table4) and 20 (timing_table5) two quick runs split on borderline computation-time
+  # rows (equivalent / undecided); the design's N cost ~10 s and ~20 s more
   timing_table4: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
-  timing_table5: {design: 40, quick: 20, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  timing_table5: {design: 40, quick: 40, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
   timing_table7: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
 
 claims:

@@ -19,7 +19,10 @@ mkdir elsewhere && cd elsewhere
 "$work/venv/bin/stbphd" report run --out rep
 test -s rep/report.md && grep -q "paper" rep/table5.md && test -s rep/sweep_run.csv
 "$work/venv/bin/stbphd" reproduce --help >/dev/null
+# the timing experiments' launcher is found as a Hydra plugin of the installed wheel
+"$work/venv/bin/stbphd" run -m experiment=timing_table5 trials=2 repeat=0 world=ideal gamma=0,1 \
+  progress=false hydra.sweep.dir=timing 2>&1 | grep -q "their trials in turns"
 "$work/venv/bin/stbphd" samples --out s >/dev/null   # the sample data ship in the wheel
 "$work/venv/bin/stbphd" run source=recording recording.path=s/synthetic_grasp.csv load=s/load.yaml \
   progress=false hydra.run.dir=rec >/dev/null
-echo "wheel check: ok (installed $(ls "$work"/dist), ran run, report, reproduce --help, samples and a sample recording outside the repo)"
+echo "wheel check: ok (installed $(ls "$work"/dist), ran run, report, reproduce --help, a timing sweep in turns, samples and a sample recording outside the repo)"

@@ -7,7 +7,7 @@ can point an interpreter or numba at other files. So
 - `overrides`: the command line may not set any of these (one line naming the override);
 - `composed`: the composed config (the package's conf/ plus any --config-dir, searchpath
   or experiment file) may only name the launchers and sweepers installed as Hydra plugins,
-  the package's own callback, and logging's own handler classes.
+  the package's own callback and launcher, and logging's own handler classes.
 A missing launcher extra (`hydra/launcher=joblib` without hydra-joblib-launcher) is said
 with the pip command that installs it (`launcher_extra`).
 """
@@ -24,6 +24,7 @@ REFUSED_FLAGS = {
 CODE_KEYS = ("hydra.callbacks",)  # every entry names a callable (logging: class, `()`)
 ENV_PREFIXES = ("PYTHON", "LD_", "DYLD_", "NUMBA_")  # where interpreters read code from
 CALLBACKS = {"stbphd_cli.sweep.SweepReport"}
+LAUNCHERS = {"hydra_plugins.stbphd.interleaved_launcher.InterleavedLauncher"}  # the package's own
 PLUGIN_PREFIXES = ("hydra._internal.core_plugins.", "hydra_plugins.")
 # hydra/launcher=NAME -> (the module its plugin installs, the extra that brings it)
 LAUNCHER_EXTRAS = {
@@ -87,7 +88,9 @@ def installed(module: str) -> bool:
 
 def _plugin_class(target: Any, kind: str) -> bool:
     """Whether `target` names an installed Hydra Launcher / Sweeper class (importing the
-    plugin's module, as Hydra's plugin discovery does anyway)."""
+    plugin's module, as Hydra's plugin discovery does anyway), or the package's own launcher."""
+    if kind == "launcher" and target in LAUNCHERS:
+        return True
     if not isinstance(target, str) or not target.startswith(PLUGIN_PREFIXES):
         return False
     from hydra.plugins.launcher import Launcher

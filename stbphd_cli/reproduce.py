@@ -14,8 +14,10 @@ Modes (report/design.py; docs/metrics.md, "Deciding a claim"):
   for the design file; the confirmatory run never reuses these seeds.
 - `smoke` (`--trials N`): every experiment at N trials (outputs/smoke/), outside the design.
 
-The timing experiments always run one job at a time (a parallel job would share the cores
-being timed). Re-running resumes: finished jobs are kept.
+The timing experiments always run in one process (a parallel job would share the cores being
+timed), their jobs taking turns trial by trial (hydra/launcher=interleaved, their experiment
+files' default: stbphd_cli/hydra_plugin/interleaved_launcher.py). Re-running resumes: finished
+jobs are kept.
 """
 
 from __future__ import annotations
@@ -42,18 +44,19 @@ ROOTS = {
     "pilot": "outputs/pilot",
     "smoke": "outputs/smoke",
 }
-# Seconds per job and per trial of a job, fitted to the pilot and a 2-trial smoke run on the
-# shared 2-core development machine (load average 5-6) with today's pipeline: the ETA's
+# Seconds per job and per trial of a job on the 2-core development machine, nothing else
+# running (2026-12-24): table4 and mismatch fitted to a quick run and the pipeline check's
+# table4 x100 (53 s) and mismatch x30 (109 s), the others scaled to a quick run. The ETA's
 # model, corrected as the run goes by the ratio of measured to predicted time.
 COST = {
-    "table3": (1.5, 0.26),
-    "table4": (1.9, 0.39),
-    "table5": (4.2, 0.02),
-    "table7": (3.6, 0.01),
-    "mismatch": (0.75, 0.14),
-    "timing_table4": (1.4, 0.23),
-    "timing_table5": (0.9, 0.11),
-    "timing_table7": (1.1, 0.05),
+    "table3": (0.44, 0.076),
+    "table4": (0.45, 0.0029),
+    "table5": (0.49, 0.0023),
+    "table7": (0.44, 0.0012),
+    "mismatch": (0.30, 0.0011),
+    "timing_table4": (0.23, 0.038),
+    "timing_table5": (0.18, 0.022),
+    "timing_table7": (0.33, 0.015),
 }
 
 
@@ -102,7 +105,7 @@ def run_experiment(
 ) -> float:
     """One experiment sweep in a subprocess; its wall time in seconds."""
     args = [f"trials={trials}", f"seed={seed}", f"hydra.sweep.dir={root / name}"]
-    if repeats:  # timed: one job at a time, the repeats outermost (the experiment's order)
+    if repeats:  # timed: in turns in one process (the experiment's launcher), repeats in order
         args.append("repeat=" + ",".join(str(r) for r in range(repeats)))
         launcher = []
     cmd = [sys.executable, "-m", "stbphd_cli", "run", "-m", f"experiment={name}"]

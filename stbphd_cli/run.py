@@ -7,9 +7,9 @@ import logging
 import os
 import sys
 import time
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 import pandas as pd
@@ -214,6 +214,14 @@ def ahead(job: Job, parts: list[np.ndarray]) -> Iterator:
             yield arrays
 
 
+def prepared(cfg: DictConfig) -> Job:
+    """The job of a resolved config, its kernels warmed up (warm_up)."""
+    job = prepare(resolve(cfg))
+    with small_dense():  # a trial's algebra is small: one BLAS thread (threads.py)
+        warm_up(job, cfg)
+    return job
+
+
 def run_job(
     cfg: DictConfig, out_dir: Path, console: Console | None = None, digest: str | None = None
 ) -> pd.DataFrame:
@@ -221,11 +229,23 @@ def run_job(
     Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
     so memory stays bounded for any trial count. digest: sweep.job_hash(cfg), if the caller
     has it already."""
+    job = prepared(cfg)
+    outputs = ahead(job, chunks(int(cfg.trials), int(cfg.chunk)))
+    return write_job(cfg, out_dir, job, outputs, console, digest)
+
+
+def write_job(
+    cfg: DictConfig,
+    out_dir: Path,
+    job: Job,
+    outputs: Iterable,
+    console: Console | None = None,
+    digest: str | None = None,
+) -> pd.DataFrame:
+    """Score the job's chunks (run_chunk's arrays, in trial order, computed as they are
+    drawn from `outputs`) and write both Parquet files into out_dir; returns the summary."""
     console = console or Console(stderr=True)
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), digest or sweep.job_hash(cfg)
-    job = prepare(resolve(cfg))
-    with small_dense():  # a trial's algebra is small: one BLAS thread (threads.py)
-        warm_up(job, cfg)
     keys = job_keys(cfg, job)
     spec = job.spec
     summaries = []
@@ -243,7 +263,7 @@ def run_job(
         small_dense(),
     ):
         task = bar.add_task(f"{cfg.filter.name} trials", total=int(cfg.trials))
-        for arrays in ahead(job, chunks(int(cfg.trials), int(cfg.chunk))):
+        for arrays in outputs:
             summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
             steps.write(results.step_columns(arrays, per_step))
             summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
@@ -253,9 +273,36 @@ def run_job(
     return summary_df
 
 
+@dataclass
+class OpenJob:
+    """A Hydra job whose directory is locked and whose trials are still to run (open_task):
+    its config (paths absolute, load applied), directory, overrides and config hash."""
+
+    cfg: DictConfig
+    out_dir: Path
+    overrides: list[str]
+    multirun: bool
+    digest: str
+    lock: DirLock
+
+
 def task(cfg: DictConfig) -> None:
     """One Hydra job. In a multirun: skip it if already complete (unless force), report
     progress, and record a failure without stopping the sweep (unless fail_fast)."""
+    job = open_task(cfg)
+    if job is None:
+        return
+    try:
+        finish(job, lambda: run_job(job.cfg, job.out_dir, Console(stderr=True), job.digest))
+    finally:
+        job.lock.release()
+
+
+def open_task(cfg: DictConfig) -> OpenJob | None:
+    """The first half of `task`, in the Hydra job's context: the job's directory locked and
+    cleaned of an interrupted run's files; None when there is nothing to run (a multirun's
+    job that is complete, or that another sweep is running). The caller runs it (finish)
+    and releases the lock."""
     hc = HydraConfig.get()
     if hc.job.chdir:  # the job runs in its directory: the user's paths are the launch's
         cfg = absolute_paths(cfg, hc.runtime.cwd)
@@ -273,33 +320,43 @@ def task(cfg: DictConfig) -> None:
         if not multirun:
             raise
         log.info("skipped: %s (another sweep is running this job)", e)
-        return
+        return None
     try:
-        _task(cfg, hc, out_dir, overrides, multirun)
-    finally:
+        if sweep.clean_temp(out_dir):
+            log.info("removed temporary files of an earlier, interrupted run of this job")
+        digest = sweep.job_hash(cfg)
+        if multirun:
+            log.info(sweep.progress_line(out_dir.parent, hc.job.num, overrides))
+            if not cfg.force and sweep.is_complete(out_dir, digest):
+                sweep.write_status(out_dir, "skipped", overrides)
+                log.info("skipped: %s is complete (force=true re-runs it)", out_dir)
+                lock.release()
+                return None
+    except BaseException:
         lock.release()
+        raise
+    return OpenJob(cfg, out_dir, overrides, multirun, digest, lock)
 
 
-def _task(cfg: DictConfig, hc, out_dir: Path, overrides: list[str], multirun: bool) -> None:
-    console = Console(stderr=True)
-    if sweep.clean_temp(out_dir):
-        log.info("removed temporary files of an earlier, interrupted run of this job")
-    digest = sweep.job_hash(cfg)
-    if multirun:
-        log.info(sweep.progress_line(out_dir.parent, hc.job.num, overrides))
-        if not cfg.force and sweep.is_complete(out_dir, digest):
-            sweep.write_status(out_dir, "skipped", overrides)
-            log.info("skipped: %s is complete (force=true re-runs it)", out_dir)
-            return
+def finish(job: OpenJob, compute: Callable[[], pd.DataFrame]) -> bool:
+    """Run compute() (the job's trials, written: run_job or write_job) and say how it went:
+    its status and summary table; a failure in a multirun is recorded without stopping the
+    sweep (unless fail_fast), elsewhere raised. Whether it succeeded."""
     try:
-        df = run_job(cfg, out_dir, console, digest)
+        df = compute()
     except Exception as e:
-        if not multirun or cfg.fail_fast:
+        if not job.multirun or job.cfg.fail_fast:
             raise
-        sweep.write_status(out_dir, "failed", overrides, f"{type(e).__name__}: {e}")
-        log.error("job failed (%s): %s: %s", " ".join(overrides), type(e).__name__, e)
-        return
-    if multirun:
-        sweep.write_status(out_dir, "ran", overrides)
-    console.print(summary_table(df))
-    log.info("wrote %s and %s", out_dir / "trials.parquet", out_dir / "summary.parquet")
+        failed(job, e)
+        return False
+    if job.multirun:
+        sweep.write_status(job.out_dir, "ran", job.overrides)
+    Console(stderr=True).print(summary_table(df))
+    log.info("wrote %s and %s", job.out_dir / "trials.parquet", job.out_dir / "summary.parquet")
+    return True
+
+
+def failed(job: OpenJob, e: Exception) -> None:
+    """A multirun job's failure recorded in its status and the log."""
+    sweep.write_status(job.out_dir, "failed", job.overrides, f"{type(e).__name__}: {e}")
+    log.error("job failed (%s): %s: %s", " ".join(job.overrides), type(e).__name__, e)

@@ -1,10 +1,12 @@
 import pytest
 from hydra import compose, initialize_config_dir
+from hydra_plugins.stbphd.interleaved_launcher import register as register_launcher
 
 from stbphd_cli.cli import config_dir
 from stbphd_cli.config import register_configs
 
 register_configs()
+register_launcher()  # as `stbphd run` does: the timing experiments name it
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ config -> sim -> streams -> filters -> scoring -> Parquet -> report:
 - scoring/*, recordings/*: base and their own package;
 - report/*: io, units and report/* only (it reads Parquet files and package data);
 - plugins: registry and the plugin modules; everything else (config, trial, run, sweep, cli,
-  crosscheck) sits on top.
+  crosscheck, the Hydra launcher of hydra_plugin/) sits on top.
 """
 
 import ast
@@ -31,6 +31,7 @@ def module_name(p: pathlib.Path) -> str:
 
 
 MODULES = {module_name(p): p for p in PKG.rglob("*.py")}
+PLUGINS = "stbphd_cli.hydra_plugin"  # installed as hydra_plugins.stbphd (pyproject.toml)
 
 
 def imports(name: str) -> set[str]:
@@ -47,6 +48,10 @@ def imports(name: str) -> set[str]:
                 base = ".".join(parts + ([base] if base else []))
             out.add(base)
             out |= {f"{base}.{a.name}" for a in node.names}
+    out = {
+        PLUGINS + m[len("hydra_plugins.stbphd") :] if m.startswith("hydra_plugins.stbphd") else m
+        for m in out
+    }
     return {m for m in out if m in MODULES and m != name}
 
 
@@ -106,7 +111,7 @@ def allowed(name: str) -> set[str] | None:
             return BASE | sub(f"stbphd_cli.{layer}")
     if name.startswith("stbphd_cli.report"):
         return {"stbphd_cli.io", "stbphd_cli.units", "stbphd_cli"} | sub("stbphd_cli.report")
-    if name.startswith("stbphd_cli.commands"):  # the CLI's commands sit on top
+    if name.startswith(("stbphd_cli.commands", PLUGINS)):  # the CLI's commands, the launcher
         return None
     if name.startswith("stbphd_cli.online"):  # the Tracker: the pipeline's parts, per update
         below = BASE | {"stbphd_cli.config", "stbphd_cli.plugins", "stbphd_cli.identify"}
@@ -200,6 +205,8 @@ def test_every_package_ships_in_the_wheel():
     listed = set(
         re.findall(r'"(stbphd_cli(?:\.\w+)*)"', text.split("packages = [", 1)[1].split("]", 1)[0])
     )
+    if '"hydra_plugins.stbphd" = "stbphd_cli/hydra_plugin"' in text:  # shipped by its own name
+        listed.add(PLUGINS)
     have = {module_name(p.parent / "__init__.py") for p in PKG.rglob("__init__.py")}
     assert have <= listed, sorted(have - listed)
 

@@ -122,21 +122,28 @@ def test_sigkill_then_rerun_completes_every_job_once(tmp_path):
     assert "ran 6, skipped 0" in forced.stdout + forced.stderr
 
 
-def test_a_failed_job_does_not_stop_the_others(tmp_path, monkeypatch, capfd):
-    """A job that fails at run time (here: an injected error in the filter's build for one
-    value, since every bad config is refused before the sweep starts) is reported with its
-    overrides; the other jobs run; exit code 1. fail_fast stops at the first failure."""
-    from stbphd_cli.cli import main
+def fail_kf_at_accel_std(monkeypatch, value: float) -> None:
+    """Kf.build raises for that accel_std: a job that fails at run time (every bad config is
+    refused before a sweep starts)."""
     from stbphd_cli.filters.kalman import Kf
 
     real = Kf.build.__func__
 
     def build(cls, p, model):
-        if p.accel_std == 0.5:
+        if p.accel_std == value:
             raise RuntimeError("injected failure")
         return real(cls, p, model)
 
     monkeypatch.setattr(Kf, "build", classmethod(build))
+
+
+def test_a_failed_job_does_not_stop_the_others(tmp_path, monkeypatch, capfd):
+    """A job that fails at run time (here: an injected error in the filter's build for one
+    value, since every bad config is refused before the sweep starts) is reported with its
+    overrides; the other jobs run; exit code 1. fail_fast stops at the first failure."""
+    from stbphd_cli.cli import main
+
+    fail_kf_at_accel_std(monkeypatch, 0.5)
     monkeypatch.chdir(tmp_path)
     sweep = [
         "run",

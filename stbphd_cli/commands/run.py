@@ -437,6 +437,7 @@ def parse_each_yaml_once() -> None:
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
+    from hydra_plugins.stbphd.interleaved_launcher import register as register_launcher
 
     from stbphd_cli import guard
     from stbphd_cli.config import register_configs
@@ -446,6 +447,7 @@ def main(argv: list[str]) -> int:
     if problem:
         return fail(problem)
     register_configs()
+    register_launcher()
     try:
         args = get_args_parser().parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
