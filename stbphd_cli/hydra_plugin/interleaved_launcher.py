@@ -17,7 +17,7 @@ run one after another, so a trial's fastest over the repeats comes from independ
 
 Each job's numbers are the basic launcher's (a trial is a function of its inputs, whatever
 runs beside it; times aside); each keeps its directory, status and resume. The trials'
-outputs are kept in memory until the turns are over and written then, so no Parquet
+outputs are kept in memory until the repeat's turns are over and written then, so no Parquet
 encoding runs beside a timed trial: meant for timing sweeps (tens of trials a job), not
 for 10,000-trial jobs.
 """
@@ -143,13 +143,14 @@ class InterleavedLauncher(Launcher):
                     int(group[0].job.cfg.trials),
                 )
                 take_turns(group)
-            for t in turns:
-                if t.error is not None:
-                    run.failed(t.job, t.error)
-                    continue
-                run.finish(t.job, lambda t=t: run.write_job(
-                    t.job.cfg, t.job.out_dir, t.pipeline, t.outputs, digest=t.job.digest
-                ))  # fmt: skip
+                for t in group:  # written before the next repeat's turns: nothing runs beside them
+                    if t.error is not None:
+                        run.failed(t.job, t.error)
+                        continue
+                    run.finish(t.job, lambda t=t: run.write_job(
+                        t.job.cfg, t.job.out_dir, t.pipeline, t.outputs, digest=t.job.digest
+                    ))  # fmt: skip
+                    t.outputs = []
         finally:
             for t in turns:
                 t.job.lock.release()
