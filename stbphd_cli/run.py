@@ -53,7 +53,8 @@ def job_keys(cfg: DictConfig, job: Job) -> dict:
     the filter's own (NaN for a filter without one); mass: the cut's mass (the override,
     the preset, or rho0 * volume); world and the filter's prediction; STB-PHD's readings of
     Algorithm 1 ("" for other filters); oracle_reference: whether the reference started from
-    the true state (reference_init: known, an oracle)."""
+    the true state (reference_init: known, an oracle); repeat: which independent run of the
+    same job (timing experiments: the claims pair methods within a repeat)."""
     fc = cfg.filter
     return {
         "filter": fc.name,
@@ -76,6 +77,7 @@ def job_keys(cfg: DictConfig, job: Job) -> dict:
         "extract": str(fc.get("extract", "")),
         "mass_source": str(cfg.world.mass_source),
         "oracle_reference": job.oracle_reference,
+        "repeat": int(cfg.repeat),
     }
 
 

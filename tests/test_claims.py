@@ -366,6 +366,23 @@ def test_timing_uses_each_trials_fastest_of_its_repeats():
     assert set(cf[~phd_ha]["verdict"]) == {"supported"}
 
 
+def test_timing_pairs_the_methods_within_the_repeat_they_ran_fastest_together():
+    """Two repeats; in repeat 0 a slow spell fell on every baseline but not on STB-PHD (a
+    spell that began within the trial's turn), in repeat 1 all ran at the same speed: the
+    pair comes from repeat 1 (log ratio 0), not from each method's own fastest (log 1/10)."""
+    arms = []
+    for r, (fast, slow) in enumerate(((0.001, 0.010), (0.002, 0.002))):
+        arms.append({"filter": "stb_phd", "comp_time_s": fast, "run_dir": f"s{r}", "repeat": r})
+        for name in ("lmb", "tpmbm", "phd_ha", "smc_phd"):
+            for pred in ("force", "kinematic"):
+                t = {"comp_time_s": lambda i, s=slow: s * (1 + 0.01 * np.sin(i)), "repeat": r}
+                arms.append({"filter": name, "prediction": pred, "run_dir": f"{name}{r}", **t})
+    rows, _ = all_claims(frame("timing_table4", arms, n=12), design_of(["t4_time"], n=12))
+    cf = claims_frame(rows)
+    assert cf["effect"].to_numpy() == pytest.approx(0.0, abs=0.02)
+    assert set(cf["verdict"]) == {"equivalent"}
+
+
 def test_optimum_is_one_intersection_claim():
     noise = np.random.default_rng(6).normal(0, 0.3, (5, 30))
     g_star = paper_gamma_star()

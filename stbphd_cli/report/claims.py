@@ -163,6 +163,27 @@ def per_trial(arm: pd.DataFrame, metric: str, n: int) -> pd.Series:
     return a.set_index(KEYS)[metric]
 
 
+def jointly_fastest(arms: list[pd.DataFrame], n: int) -> list[pd.Series]:
+    """The log run times of several arms per (seed, trial) for trials < n, all from one
+    repeat: the one in which the arms ran fastest together (the least sum of their log
+    times). The timing experiments' jobs take turns trial by trial, so within a repeat a
+    trial's arms ran milliseconds apart and a slow spell of the machine fell on them alike;
+    each arm's own fastest could pair one arm's quiet moment with another's slow spell.
+    Without a repeat on every row (runs written before it was a column), each arm's fastest
+    (per_trial)."""
+    if any("repeat" not in a or a["repeat"].isna().any() for a in arms):
+        return [per_trial(a, "comp_time_s", n) for a in arms]
+    logs = pd.concat(
+        [np.log(a[a["trial"] < n].groupby([*KEYS, "repeat"])["comp_time_s"].min()) for a in arms],
+        axis=1,
+        join="inner",
+        keys=range(len(arms)),
+    )
+    best = logs.sum(axis=1).groupby(level=KEYS).idxmin()
+    picked = logs.loc[list(best)].droplevel("repeat")
+    return [picked[i] for i in range(len(arms))]
+
+
 def tc_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """TC Time a - b with a failed grasp (NaN) later than any completed one; both failed: tie."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
@@ -206,7 +227,10 @@ def paired(spec: ClaimSpec, claim, setting, a, b, sign, n, note="") -> Candidate
     """The comparison a - b of spec.metric over the trials both have (< n)."""
     if a.empty or b.empty or spec.metric not in a or spec.metric not in b:
         return None
-    x, y = per_trial(a, spec.metric, n), per_trial(b, spec.metric, n)
+    if spec.timing:
+        x, y = jointly_fastest([a, b], n)
+    else:
+        x, y = per_trial(a, spec.metric, n), per_trial(b, spec.metric, n)
     x, y = (v.to_numpy(dtype=float) for v in x.align(y, join="inner"))
     d = tc_difference(x, y) if spec.metric == "tc_time_s" else x - y
     tl, dbar = (
@@ -265,7 +289,7 @@ def versus(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
             if spec.controller != "none":
                 text += ", posture-corrected runs (failed grasps last)"
             if spec.timing:
-                text += ", per-trial CPU time (fastest of repeated runs)"
+                text += ", per-trial CPU time (the repeat in which both ran fastest together)"
             else:  # a method that coincides with the subject or another is one method here
                 arms = [(LABELS[spec.subject], subject), *arms]
                 arms = merge_coincident(arms, spec.n, spec.metric, text, notes)
@@ -347,13 +371,21 @@ def fit_effect(g: pd.DataFrame, y: str, factor: str, covariates: tuple, span: fl
 
 def trend_units(spec: ClaimSpec, grp: pd.DataFrame, metric: str) -> np.ndarray:
     """One value per trial < n: the within-trial fitted effect of spec.factor over its range
-    (run times: of the log median time; TC Time: the sign of the later-minus-earlier count
+    (run times: of the log time, every cell's from the repeat in which the trial's cells ran
+    fastest together: jointly_fastest; TC Time: the sign of the later-minus-earlier count
     between the highest and the lowest level, failed grasps last)."""
     g = grp[grp["trial"] < spec.n]
     if metric == "comp_time_s":
-        cells = [spec.factor, *spec.covariates, *KEYS]
-        g = g.groupby(cells, as_index=False)[metric].median()
-        g[metric] = np.log(g[metric])
+        cells = [spec.factor, *spec.covariates]
+        arms = [c for _, c in g.groupby(cells)]
+        times = jointly_fastest(arms, spec.n)
+        g = pd.concat(
+            [
+                t.rename(metric).reset_index().assign(**dict(zip(cells, k, strict=True)))
+                for k, t in zip((tuple(c[cells].iloc[0]) for c in arms), times, strict=True)
+            ],
+            ignore_index=True,
+        )
     span = float(np.ptp(g[spec.factor])) if len(g) else 0.0
     out = []
     for _, t in g.groupby(KEYS):
@@ -381,7 +413,7 @@ def trend(spec: ClaimSpec, df: pd.DataFrame, notes: list) -> list[Candidate]:
             setting += f", per-trial fit over {spec.factor} × {' × '.join(spec.covariates)}"
         setting += ", open loop" if spec.controller == "none" else ", posture-corrected runs"
         if spec.timing:
-            setting += ", per-trial CPU time (fastest of repeated runs)"
+            setting += ", per-trial CPU time (the repeat in which they ran fastest together)"
         levels = sorted(grp[spec.factor].unique())
         lo, hi = (sel(grp, **{spec.factor: float(x)}) for x in (levels[0], levels[-1]))
         if not spec.timing and spec.metric != "tc_time_s":
