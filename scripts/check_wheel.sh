@@ -21,7 +21,8 @@ test -s rep/report.md && grep -q "paper" rep/table5.md && test -s rep/sweep_run.
 "$work/venv/bin/stbphd" reproduce --help >/dev/null
 # the timing experiments' launcher is found as a Hydra plugin of the installed wheel
 "$work/venv/bin/stbphd" run -m experiment=timing_table5 trials=2 repeat=0 world=ideal gamma=0,1 \
-  progress=false hydra.sweep.dir=timing 2>&1 | grep -q "their trials in turns"
+  progress=false hydra.sweep.dir=timing >timing.log 2>&1
+grep -q "their trials in turns" timing.log   # (not in a pipe: grep -q would cut the run short)
 "$work/venv/bin/stbphd" samples --out s >/dev/null   # the sample data ship in the wheel
 "$work/venv/bin/stbphd" run source=recording recording.path=s/synthetic_grasp.csv load=s/load.yaml \
   progress=false hydra.run.dir=rec >/dev/null
