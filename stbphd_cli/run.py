@@ -287,6 +287,12 @@ class OpenJob:
     digest: str
     lock: DirLock
 
+    @property
+    def stops_on_failure(self) -> bool:
+        """Whether a failure is raised (a single run, or a sweep with fail_fast) rather than
+        recorded while the sweep goes on."""
+        return not self.multirun or bool(self.cfg.fail_fast)
+
 
 def task(cfg: DictConfig) -> None:
     """One Hydra job. In a multirun: skip it if already complete (unless force), report
@@ -340,25 +346,24 @@ def open_task(cfg: DictConfig) -> OpenJob | None:
     return OpenJob(cfg, out_dir, overrides, multirun, digest, lock)
 
 
-def finish(job: OpenJob, compute: Callable[[], pd.DataFrame]) -> bool:
+def finish(job: OpenJob, compute: Callable[[], pd.DataFrame]) -> None:
     """Run compute() (the job's trials, written: run_job or write_job) and say how it went:
-    its status and summary table; a failure in a multirun is recorded without stopping the
-    sweep (unless fail_fast), elsewhere raised. Whether it succeeded."""
+    its status and summary table; a failure is raised or recorded (failed)."""
     try:
         df = compute()
     except Exception as e:
-        if not job.multirun or job.cfg.fail_fast:
-            raise
         failed(job, e)
-        return False
+        return
     if job.multirun:
         sweep.write_status(job.out_dir, "ran", job.overrides)
     Console(stderr=True).print(summary_table(df))
     log.info("wrote %s and %s", job.out_dir / "trials.parquet", job.out_dir / "summary.parquet")
-    return True
 
 
 def failed(job: OpenJob, e: Exception) -> None:
-    """A multirun job's failure recorded in its status and the log."""
+    """A job's failure: raised if it stops the run (OpenJob.stops_on_failure; call it in the
+    `except` block), else recorded in the job's status and the log, the sweep going on."""
+    if job.stops_on_failure:
+        raise e
     sweep.write_status(job.out_dir, "failed", job.overrides, f"{type(e).__name__}: {e}")
     log.error("job failed (%s): %s: %s", " ".join(job.overrides), type(e).__name__, e)

@@ -59,8 +59,7 @@ def test_a_failing_job_in_turns_is_recorded_and_the_others_run(tmp_path, monkeyp
 def fake(name: str, parts: int, repeat: int = 0):
     from hydra_plugins.stbphd.interleaved_launcher import Turns
 
-    cfg = SimpleNamespace(repeat=repeat, fail_fast=False)
-    job = SimpleNamespace(cfg=cfg, multirun=True)
+    job = SimpleNamespace(cfg=SimpleNamespace(repeat=repeat), stops_on_failure=False)
     return Turns(job, name, [np.array([i]) for i in range(parts)])
 
 
@@ -87,7 +86,7 @@ def test_turns_take_chunk_i_of_every_job_before_chunk_i_plus_1(monkeypatch):
     assert str(group[3].error) == "boom" and group[3].outputs == [("bad", 0)]
     with pytest.raises(RuntimeError, match="boom"):  # fail_fast: the error stops the sweep
         stop = fake("bad", 2)
-        stop.job.cfg.fail_fast = True
+        stop.job.stops_on_failure = True
         il.take_turns([stop])
 
 

@@ -98,7 +98,7 @@ def take_turns(group: list[Turns]) -> None:
                 try:
                     t.outputs.append(run_chunk(t.pipeline, t.parts[i]))
                 except Exception as e:
-                    if t.job.cfg.fail_fast or not t.job.multirun:
+                    if t.job.stops_on_failure:
                         raise
                     t.error = e
 
@@ -145,7 +145,7 @@ class InterleavedLauncher(Launcher):
                 take_turns(group)
                 for t in group:  # written before the next repeat's turns: nothing runs beside them
                     if t.error is not None:
-                        run.failed(t.job, t.error)
+                        run.failed(t.job, t.error)  # recorded: take_turns raised the others
                         continue
                     run.finish(t.job, lambda t=t: run.write_job(
                         t.job.cfg, t.job.out_dir, t.pipeline, t.outputs, digest=t.job.digest
@@ -176,9 +176,7 @@ class InterleavedLauncher(Launcher):
                 pipeline = run.prepared(job.cfg)
             except Exception as e:
                 job.lock.release()
-                if not job.multirun or job.cfg.fail_fast:
-                    raise
-                run.failed(job, e)
+                run.failed(job, e)  # raised, or recorded
                 return None
             return Turns(job, pipeline, run.chunks(int(job.cfg.trials), int(job.cfg.chunk)))
 

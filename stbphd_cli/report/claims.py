@@ -377,15 +377,13 @@ def trend_units(spec: ClaimSpec, grp: pd.DataFrame, metric: str) -> np.ndarray:
     g = grp[grp["trial"] < spec.n]
     if metric == "comp_time_s":
         cells = [spec.factor, *spec.covariates]
-        arms = [c for _, c in g.groupby(cells)]
-        times = jointly_fastest(arms, spec.n)
-        g = pd.concat(
-            [
-                t.rename(metric).reset_index().assign(**dict(zip(cells, k, strict=True)))
-                for k, t in zip((tuple(c[cells].iloc[0]) for c in arms), times, strict=True)
-            ],
-            ignore_index=True,
-        )
+        groups = list(g.groupby(cells))
+        times = jointly_fastest([c for _, c in groups], spec.n)
+        frames = [
+            t.rename(metric).reset_index().assign(**dict(zip(cells, k, strict=True)))
+            for (k, _), t in zip(groups, times, strict=True)
+        ]
+        g = pd.concat(frames, ignore_index=True) if frames else g
     span = float(np.ptp(g[spec.factor])) if len(g) else 0.0
     out = []
     for _, t in g.groupby(KEYS):
