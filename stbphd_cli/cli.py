@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from stbphd_cli import __version__
+from stbphd_cli import __version__, startup
 from stbphd_cli.commands import EXIT_USAGE, config_dir, fail  # noqa: F401 (re-exported)
 
 # name -> module of stbphd_cli.commands, in the order --help lists them
@@ -81,8 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     if argv[0] in ("-sc", "--shell-completion"):
         return complete(argv)
     if argv[0] in COMMANDS:
+        startup.pause()  # while the command's modules load (startup.py)
         try:
-            return command(argv[0]).main(argv[1:])
+            try:
+                module = command(argv[0])
+            finally:
+                startup.settled()
+            return module.main(argv[1:])
         except OSError as e:  # a full disk, a quota, a read-only or foreign directory
             from stbphd_cli.io import write_failure
 

@@ -197,3 +197,42 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert "14.46" in (work / "rep" / "table5.md").read_text()  # the paper column, gamma = 0
+
+
+def test_start_up_pauses_the_collector_and_resumes_it(monkeypatch):
+    """cli.main pauses the cyclic collector while a command's modules load, then freezes what
+    they made and resumes it (startup.py), also when the import fails."""
+    import gc
+
+    from stbphd_cli import cli, startup
+
+    seen = {}
+
+    class Command:
+        @staticmethod
+        def main(argv):
+            seen["enabled"], seen["frozen"] = gc.isenabled(), gc.get_freeze_count()
+            return 0
+
+    def importing(name):
+        seen["paused"] = not gc.isenabled()
+        return Command
+
+    try:
+        monkeypatch.setattr(cli, "command", importing)
+        assert cli.main(["report"]) == 0
+        assert seen == {"paused": True, "enabled": True, "frozen": seen["frozen"]}
+        assert seen["frozen"] > 0
+
+        def broken(name):
+            raise ImportError("a broken install")
+
+        monkeypatch.setattr(cli, "command", broken)
+        with pytest.raises(ImportError):
+            cli.main(["report"])
+        assert gc.isenabled()
+        startup.settled()  # not paused: nothing to do
+        assert gc.isenabled()
+    finally:
+        gc.unfreeze()
+        gc.enable()

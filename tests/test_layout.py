@@ -70,6 +70,7 @@ BASE = {
     "stbphd_cli.machine",
     "stbphd_cli.draws",
     "stbphd_cli.resources",
+    "stbphd_cli.startup",
 }
 TOP = {
     "stbphd_cli.identify",

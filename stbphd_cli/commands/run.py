@@ -13,6 +13,7 @@ import re
 import sys
 
 from stbphd_cli.commands import config_dir, fail, one_line
+from stbphd_cli.run import task  # the job, and with it what every run needs (startup.py)
 from stbphd_cli.sweep import FAILED, TOTAL_ENV
 
 UNKNOWN = re.compile(r"Could not override '([^']+)'")
@@ -261,7 +262,6 @@ def app_config(args, plain: bool) -> str | None:
     from omegaconf.errors import OmegaConfBaseException
 
     from stbphd_cli.guard import app_config as check
-    from stbphd_cli.run import task
 
     try:
         return check(args, config_dir(), task)
@@ -286,7 +286,6 @@ def run_once(overrides: list[str]) -> int:
 
     from stbphd_cli.config import validate
     from stbphd_cli.lock import Busy, DirLock, Unusable
-    from stbphd_cli.run import task
     from stbphd_cli.rundir import Created
 
     problem = refused_overrides(overrides)
@@ -441,7 +440,6 @@ def main(argv: list[str]) -> int:
 
     from stbphd_cli import guard
     from stbphd_cli.config import register_configs
-    from stbphd_cli.run import task
 
     problem = guard.flags(argv)
     if problem:
