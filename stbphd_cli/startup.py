@@ -15,14 +15,27 @@ from __future__ import annotations
 
 import gc
 
+# pause() turned the collector off (a caller's own gc.disable() is left alone)
+_paused = False
+# a start-up has been frozen in this process: once, since a later command in the same process
+# (an in-process caller's, a test's) finds its modules loaded, and freezing again would keep
+# for good whatever cyclic garbage was pending at that moment
+_frozen = False
+
 
 def pause() -> None:
-    """Pause the cyclic collector (reference counting still frees what is not a cycle)."""
-    gc.disable()
+    """Pause the cyclic collector (reference counting still frees what is not a cycle), the
+    first time in a process only."""
+    global _paused
+    if not _frozen and gc.isenabled():
+        gc.disable()
+        _paused = True
 
 
 def settled() -> None:
-    """Start-up is over: freeze what exists and resume collecting (a no-op if not paused)."""
-    if not gc.isenabled():
+    """Start-up is over: freeze what exists and resume collecting (a no-op unless paused)."""
+    global _paused, _frozen
+    if _paused:
         gc.freeze()
         gc.enable()
+        _paused, _frozen = False, True

@@ -201,38 +201,44 @@ def test_installed_wheel_runs_outside_the_repo(tmp_path):
 
 def test_start_up_pauses_the_collector_and_resumes_it(monkeypatch):
     """cli.main pauses the cyclic collector while a command's modules load, then freezes what
-    they made and resumes it (startup.py), also when the import fails."""
+    they made and resumes it (startup.py), also when the import fails; once a process: a later
+    call neither pauses nor freezes again, and a caller's own gc.disable() is left alone."""
     import gc
 
     from stbphd_cli import cli, startup
 
-    seen = {}
+    seen = []
 
     class Command:
         @staticmethod
         def main(argv):
-            seen["enabled"], seen["frozen"] = gc.isenabled(), gc.get_freeze_count()
+            seen.append(("runs", gc.isenabled(), gc.get_freeze_count()))
             return 0
 
     def importing(name):
-        seen["paused"] = not gc.isenabled()
+        seen.append(("imports", gc.isenabled()))
         return Command
 
+    def broken(name):
+        raise ImportError("a broken install")
+
+    monkeypatch.setattr(startup, "_frozen", False)
     try:
-        monkeypatch.setattr(cli, "command", importing)
-        assert cli.main(["report"]) == 0
-        assert seen == {"paused": True, "enabled": True, "frozen": seen["frozen"]}
-        assert seen["frozen"] > 0
-
-        def broken(name):
-            raise ImportError("a broken install")
-
         monkeypatch.setattr(cli, "command", broken)
         with pytest.raises(ImportError):
             cli.main(["report"])
-        assert gc.isenabled()
-        startup.settled()  # not paused: nothing to do
-        assert gc.isenabled()
+        assert gc.isenabled() and gc.get_freeze_count() > 0
+        gc.unfreeze()
+        monkeypatch.setattr(startup, "_frozen", False)
+        monkeypatch.setattr(cli, "command", importing)
+        assert cli.main(["report"]) == 0
+        (_, on_while_importing), (_, on_while_running, frozen) = seen
+        assert not on_while_importing and on_while_running and frozen > 0
+        gc.unfreeze()
+        assert cli.main(["report"]) == 0  # settled already: not paused, nothing frozen
+        assert seen[2:] == [("imports", True), ("runs", True, 0)]
+        gc.disable()  # the caller's choice stays
+        assert cli.main(["report"]) == 0 and not gc.isenabled()
     finally:
         gc.unfreeze()
         gc.enable()
