@@ -32,8 +32,9 @@ experiments:
   mismatch: {design: 30, quick: 3, pilot: 10, cap: 30}
   # The timing experiments' quick trials are the design's (only the repeats are fewer): at 6
   # (timing_table4) and 20 (timing_table5) two quick runs split on borderline computation-time
-  # rows (equivalent / undecided); the design's N cost ~10 s and ~20 s more
-  timing_table4: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
+  # rows (equivalent / undecided); the design's N cost ~10 s and ~20 s more. timing_table4 at
+  # its cap, 40, not the pilot's 10: see t4_time below
+  timing_table4: {design: 40, quick: 40, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
   timing_table5: {design: 40, quick: 40, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
   timing_table7: {design: 10, quick: 10, pilot: 8, cap: 40, repeats: {design: 5, quick: 3, pilot: 3}}
 
@@ -142,7 +143,13 @@ claims:
     direction: paper
     sesoi: 0.182  # log(1.2): a 20 % difference in run time
     family: t4_time
-    n: 10  # pilot: 10
+    # pilot: 10. Raised to the cap (2026-12-24, before any verdict changed; every one of
+    # these rows was the same at 10 and at 40): STB-PHD and LMB run within ~5 % of each
+    # other, and this VM moves that ratio by 0.05-0.08 (log) from one process to the next,
+    # a shift no interval over trials holds; at n = 10 the rows' intervals ended within
+    # 0.02 of +-sesoi and two runs of the check split on one (equivalent / undecided). At 40
+    # the interval's half-width is ~0.03 instead of ~0.08 (docs/metrics.md, run times).
+    n: 40
   - id: t4_sanity
     kind: versus
     claim: "sanity OSPA (not a paper claim): STB-PHD {word} {other}"
