@@ -16,6 +16,9 @@
 # effect lies on the edge of its sesoi asks for any N; the cap is the budget: table4 and
 # mismatch are capped below the pilot's 200 and 60 so that the design runs in ~1.5 h on
 # today's pipeline and in minutes on the batched one). The pilot's figure is beside each n.
+# One n was raised above its pilot's afterwards, for a reason outside the power analysis:
+# t4_time, from 10 to its cap 40, so that its verdicts reproduce from run to run on this VM
+# (the verdicts were the same at both; the reason is beside it).
 #
 # Directions: `paper` reads the sign of (STB-PHD - other) from data/paper_tables.csv
 # (paper_metric: which of its columns), the others restate the paper's text (quoted).
