@@ -77,6 +77,23 @@ def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: s
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
+def _required(schema, columns: dict):
+    """schema with its numpy numeric columns marked required (not nullable): they hold no
+    nulls (a NaN is a value), and a required column's values are written without Parquet's
+    definition levels (a fifth of the writing time of trials.parquet)."""
+    import numpy as np
+    import pyarrow as pa
+
+    def numeric(name):
+        v = columns[name]
+        return isinstance(v, np.ndarray) and v.dtype.kind in "biuf"
+
+    return pa.schema(
+        [f.with_nullable(False) if numeric(f.name) else f for f in schema],
+        metadata=schema.metadata,
+    )
+
+
 class ParquetChunks:
     """A Parquet file written chunk by chunk (one row group each) into a temporary sibling,
     renamed to `path` by close(); abort() (or an exception inside `with`) removes it, so a
@@ -129,6 +146,8 @@ class ParquetChunks:
 
         if self.writer is None:
             table = _with_config(arrow(), *self.meta)
+            if isinstance(df, dict):
+                table = table.cast(_required(table.schema, df))
             self.schema = table.schema
             # dictionary encoding only where values repeat (counters and flags): on the float
             # columns it costs a third of the writing time and saves nothing

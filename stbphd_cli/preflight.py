@@ -6,11 +6,15 @@ filter, world, controller and clutter cost (FILTER_US and the adders below, meas
 pipeline.run_chunk over 64 trials x 100 steps, medians of 3, warm kernels, on the 2-core
 development machine on 2026-12-16); a particle filter adds PARTICLE_US per particle and
 step; a deformable body adds its per-trial factorisation (FEM_TRIAL_S at 9 nodes a side,
-growing as nodes^4: the fill of a nested-dissection Cholesky of a 3-D grid); and the
-trajectory-set distance (metrics.set_distance) compares every estimate with every true
-point, SET_PAIR_NS per pair: steps^2 a trial, what dominates a trial of 10^5 steps or more.
+growing as nodes^4: the fill of a nested-dissection Cholesky of a 3-D grid).
 
-    seconds = JOB_S + trials (steps (c_step + SCORE_US) 1e-6 + steps^2 SET_PAIR_NS 1e-9 + c_trial)
+    seconds = JOB_S + trials (steps (c_step + SCORE_US) 1e-6 + c_trial)
+
+SCORE_US holds the trajectory-set distance (metrics.set_distance) too: its nearest-point
+search (scoring/kernels._nearest) measures a few pairs a point on a trajectory that moves
+(0.5-0.7 us a step in all, measured at 2 x 10^3 to 10^6 steps). A trajectory that stays
+inside its estimates' spread for the whole trial (a cut held still) makes it measure
+nearly every pair, ~3 ns each, steps^2 a trial; the model does not assume that case.
 
 The estimate is a model, good to a factor of about 2 on that machine (slower machines and a
 loaded one take longer). A job estimated above `time_limit_h` hours (default 24) is refused
@@ -49,8 +53,7 @@ CLUTTER_US = 2.0  # each clutter point a step (docs/performance.md: +6 us for 3)
 CLUTTER_PARTICLE = 0.25  # a particle step's relative cost per clutter point (x1.8 for 3)
 WORLD_US = {"paper": 22.0}  # the paper's world over the ideal one (27.4 - 5.5)
 CLOSED_LOOP_US = 54.0  # controller != none: the closed loop steps the chunk from Python
-SCORE_US = 1.5  # the metrics and the grasp outcome, per step (the pairs excluded)
-SET_PAIR_NS = 4.0  # one estimate-truth pair of the set distance (measured at 2e4 steps)
+SCORE_US = 1.5  # the metrics (the set distance among them) and the grasp outcome, per step
 FEM_TRIAL_S = 1.2  # dynamics fem / lattice at 9 nodes a side: the per-trial set-up
 FEM_STEP_US = 1000.0  # ... and a step's solves, at 9 nodes
 REDUCED_TRIAL_S = 0.65  # dynamics.mode=reduced
@@ -122,12 +125,9 @@ def estimate(cfg: DictConfig) -> Estimate:
     n, trials = steps_of(cfg), int(cfg.trials)
     step_us, driver = step_cost_us(cfg)
     trial_s, body_us = body_cost(cfg)
-    per_trial = n * (step_us + body_us + SCORE_US) * 1e-6 + n * n * SET_PAIR_NS * 1e-9
-    per_trial += trial_s
+    per_trial = n * (step_us + body_us + SCORE_US) * 1e-6 + trial_s
     if body_us > step_us:
         driver = f"dynamics={cfg.dynamics.name} (dynamics.nodes={cfg.dynamics.nodes})"
-    if n * n * SET_PAIR_NS * 1e-3 > n * (step_us + body_us):  # the set distance dominates
-        driver = f"T={cfg.T}: {n:,} steps, the set distance grows as steps^2"
     seconds = JOB_S + trials * per_trial
     mem, size = memory_bytes(cfg)
     what = f"{trials:,} trials x {n:,} steps, {(step_us + body_us) / 1e3:.3g} ms a trial-step"

@@ -116,8 +116,9 @@ def score(a: TrialArrays, tau: float, mc, gc) -> tuple[dict, dict]:
         )
         g_steps = {"moment_nm": np.full((B, N + 1), np.nan), "slipped": np.zeros((B, N + 1), bool)}
     summary.update(g)
-    # per trial in numpy's own order (a sum over two axes may add in another)
-    effort = np.array([np.abs(r).sum() for r in a.rates]) * tau
+    # each trial's |rates| summed as one contiguous row: numpy's pairwise order, that of
+    # np.abs(rates[b]).sum() (a sum over two axes may add in another)
+    effort = np.abs(a.rates).reshape(B, 2 * N).sum(axis=1) * tau
     summary["correction_effort_deg"] = np.degrees(effort)
     per_step.update(
         {

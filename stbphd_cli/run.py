@@ -9,10 +9,9 @@ import sys
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
 import numpy as np
-import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
@@ -22,14 +21,16 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from stbphd_cli import __version__, results, sweep
 from stbphd_cli.config import SourceParams
 from stbphd_cli.dynamics.point_mass import PointMassParams
-from stbphd_cli.identify import apply_load
 from stbphd_cli.io import ParquetChunks, write_parquet
+from stbphd_cli.load_file import apply_load
 from stbphd_cli.lock import Busy, DirLock
 from stbphd_cli.pipeline import Job, prepare, resolve, run_chunk, with_filter
-from stbphd_cli.report.console import summary_table
 from stbphd_cli.rundir import absolute_paths
 from stbphd_cli.sim.dropout import stationary_loss
 from stbphd_cli.threads import JOBS_ENV, cores, small_dense
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 log = logging.getLogger("stbphd")
 
@@ -193,27 +194,31 @@ def chunks(n: int, size: int) -> list[np.ndarray]:
     return [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
 
 
-def ahead(job: Job, parts: list[np.ndarray]) -> Iterator:
-    """run_chunk of each part in turn, the next one computed on a second thread while the
-    caller scores and writes this one (the kernels release the GIL, so one chunk's Python
-    overlaps the other's compiled work): two chunks in memory at most. A trial's numbers do
-    not depend on the thread that runs it (jit.on_threads), nor its time, which is the CPU
-    time of the threads that ran it. The job's set-up (factorisations, bases) is done by
-    warm_up before, so the threads share nothing they write. A timing run (time_runs > 1)
-    runs its chunks one after another instead: its trials are timed with nothing beside
+def ahead(job: Job, parts: list[np.ndarray], pool) -> Iterator:
+    """run_chunk of each part in turn, the next one computed on `pool` (a one-thread
+    executor; the caller shuts it down, which waits for a chunk in flight) while the caller
+    scores and writes this one (the kernels release the GIL, so one chunk's Python overlaps
+    the other's compiled work): two chunks in memory at most. The first chunk starts at
+    once, before the caller draws it, so that the caller's own set-up (pandas' import, the
+    Parquet file) overlaps it. A trial's numbers do not depend on the thread that runs it
+    (jit.on_threads), nor its time, which is the CPU time of the threads that ran it. The
+    job's set-up (factorisations, bases) is done by warm_up before, so the threads share
+    nothing they write. A timing run (time_runs > 1) runs its chunks one after another, on
+    the caller's thread as they are drawn, instead: its trials are timed with nothing beside
     them (on a 2-core machine the other chunk's work would share the cache and the cores)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     if job.spec.time_runs > 1:
-        yield from (run_chunk(job, p) for p in parts)
-        return
-    with ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
-        nxt = pool.submit(run_chunk, job, parts[0]) if parts else None
-        for i in range(len(parts)):
-            arrays = nxt.result()
-            if i + 1 < len(parts):
-                nxt = pool.submit(run_chunk, job, parts[i + 1])
-            yield arrays
+        return (run_chunk(job, p) for p in parts)
+    nxt = pool.submit(run_chunk, job, parts[0]) if parts else None
+    return _in_turn(pool, job, parts, nxt)
+
+
+def _in_turn(pool, job: Job, parts: list[np.ndarray], nxt) -> Iterator:
+    """ahead's chunks as they finish, each next one submitted as this one is handed out."""
+    for i in range(len(parts)):
+        arrays = nxt.result()
+        if i + 1 < len(parts):
+            nxt = pool.submit(run_chunk, job, parts[i + 1])
+        yield arrays
 
 
 def prepared(cfg: DictConfig) -> Job:
@@ -231,9 +236,13 @@ def run_job(
     Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
     so memory stays bounded for any trial count. digest: sweep.job_hash(cfg), if the caller
     has it already."""
+    from concurrent.futures import ThreadPoolExecutor
+
     job = prepared(cfg)
-    outputs = ahead(job, chunks(int(cfg.trials), int(cfg.chunk)))
-    return write_job(cfg, out_dir, job, outputs, console, digest)
+    # the first chunk starts in ahead: its algebra on one BLAS thread too (small_dense)
+    with small_dense(), ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
+        outputs = ahead(job, chunks(int(cfg.trials), int(cfg.chunk)), pool)
+        return write_job(cfg, out_dir, job, outputs, console, digest)
 
 
 def write_job(
@@ -250,6 +259,8 @@ def write_job(
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), digest or sweep.job_hash(cfg)
     keys = job_keys(cfg, job)
     spec = job.spec
+    import pandas as pd  # here, not at the top: its import overlaps the first chunk (ahead)
+
     summaries = []
     with (
         Progress(
@@ -356,6 +367,8 @@ def finish(job: OpenJob, compute: Callable[[], pd.DataFrame]) -> None:
         return
     if job.multirun:
         sweep.write_status(job.out_dir, "ran", job.overrides)
+    from stbphd_cli.report.console import summary_table  # pandas: loaded by now
+
     Console(stderr=True).print(summary_table(df))
     log.info("wrote %s and %s", job.out_dir / "trials.parquet", job.out_dir / "summary.parquet")
 

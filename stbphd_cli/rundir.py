@@ -43,7 +43,7 @@ def task_hash(cfg: DictConfig, chdir: bool | None = None) -> str:
     """The config hash the job will write (run.task: Hydra's node removed, the paths made
     absolute under hydra.job.chdir, the load file applied), from a config composed with or
     without the hydra node (then `chdir` says hydra.job.chdir)."""
-    from stbphd_cli.identify import apply_load
+    from stbphd_cli.load_file import apply_load
 
     task = cfg.copy()
     if "hydra" in task:

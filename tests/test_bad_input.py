@@ -86,7 +86,7 @@ RUN = [
     ("sensor.clutter_rate=1e7", "sensor.clutter_rate=10000000.0: must be"),
     ("trials=100000000 sensor.clutter_rate=50 time_limit_h=10000", "GiB"),
     ("filter=smc_phd filter.particles=10000000 trials=1000", "from filter.particles=10000000;"),
-    ("T=1000 tau=0.001 trials=100", "most of it from T=1000.0: 1,000,000 steps, the set distance"),
+    ("filter=tpmbm trials=100000000", "most of it from filter=tpmbm; over time_limit_h=24"),
     ("trials=2000 time_limit_h=0.001", "over time_limit_h=0.001"),
     # data loss
     ("dropout=burst dropout.burst_len=0", "dropout.burst_len=0.0: must be"),
@@ -143,7 +143,7 @@ RUN = [
     # resources: the preflight's estimate against time_limit_h and the machine's memory
     ("T=50000", "T=50000.0: must be in (0, 3600]"),
     ("T=100.1 tau=0.0001", "T=100.1: gives 1,001,000 steps of tau=0.0001; at most 1,000,000"),
-    ("T=100 tau=0.0001 trials=30", "trials=30: the run would take about"),
+    ("T=100 tau=0.0001 trials=30", "trials=30: the run would hold about"),
     ("time_limit_h=0", "time_limit_h=0.0: must be"),
     ("time_limit_h=1e9", "time_limit_h=1000000000.0: must be"),
     # paths

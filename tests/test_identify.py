@@ -10,7 +10,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from stbphd_cli.identify import identify_recording, read_load, recording_params
+from stbphd_cli.identify import identify_recording, recording_params
+from stbphd_cli.load_file import read_load
 from stbphd_cli.recordings.identify import (
     RecursiveLoad,
     StaticRule,

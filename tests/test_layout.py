@@ -74,6 +74,7 @@ BASE = {
 }
 TOP = {
     "stbphd_cli.identify",
+    "stbphd_cli.load_file",  # a load file applied to a composed config (load=PATH)
     "stbphd_cli.results",
     "stbphd_cli.config",
     "stbphd_cli.run",
@@ -115,7 +116,7 @@ def allowed(name: str) -> set[str] | None:
     if name.startswith(("stbphd_cli.commands", PLUGINS)):  # the CLI's commands, the launcher
         return None
     if name.startswith("stbphd_cli.online"):  # the Tracker: the pipeline's parts, per update
-        below = BASE | {"stbphd_cli.config", "stbphd_cli.plugins", "stbphd_cli.identify"}
+        below = BASE | {"stbphd_cli.config", "stbphd_cli.plugins", "stbphd_cli.load_file"}
         for layer in ("filters", "sim", "dynamics", "scoring", "recordings", "pipeline", "online"):
             below |= sub(f"stbphd_cli.{layer}")
         return below

@@ -104,3 +104,48 @@ def test_nees_batch_equals_solve_and_leaves_out_what_is_not_positive_definite():
     np.testing.assert_allclose(got[:3], want[:3], rtol=1e-12)
     # each trial's number is its own: the same alone as in the batch
     assert nees_batch(first[1:2], cov[1:2], truth[1:2])[0] == got[1]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(1, 60),
+    st.integers(1, 3),
+    st.sampled_from(["lift", "line", "ties", "cloud"]),
+    st.sampled_from([1.0, 2.0, 3.0]),
+    st.integers(0, 10_000),
+)
+def test_batched_set_distance_equals_the_formula_bit_for_bit(N, K, shape, p, seed):
+    """The kernel's nearest-point search (kernels._nearest: sorted along one axis, pruned)
+    gives the set distance of metrics.set_distance, the full distance matrix, exactly: on a
+    lift, on points all on the search axis, with repeated points, and on a cloud."""
+    from stbphd_cli.scoring.metrics import summarize_batch
+    from stbphd_cli.units import to_cm
+
+    rng = np.random.default_rng(seed)
+    B = 3
+    t = np.linspace(0, 1, N)
+    truth = np.zeros((B, N, 3))
+    if shape == "lift":
+        truth[:, :, 2] = 0.1 * t**2
+        truth[:, :, :2] = 1e-3 * rng.normal(size=(B, N, 2))
+    elif shape == "line":
+        truth[:, :, 2] = t
+    elif shape == "ties":
+        truth[:, :, 2] = np.round(3 * t) / 3  # many points at the same place
+    else:
+        truth = rng.normal(size=(B, N, 3))
+    truth[:, rng.random(N) < 0.1] = np.nan  # steps without a truth are not scored
+    est = truth[:, :, None, :] + 0.01 * rng.normal(size=(B, N, K, 3))
+    if shape in ("line", "ties"):
+        est[..., :2] = 0.0  # every estimate on the search axis too
+        est[..., 2] = np.round(est[..., 2], 2)  # and some at equal distances
+    n_est = rng.integers(0, K + 1, size=(B, N))
+    est[np.arange(K)[None, None, :] >= n_est[..., None]] = np.nan
+    cov = np.broadcast_to(np.eye(3), (B, N, 3, 3))
+    sd = summarize_batch(est, n_est, cov, truth, 0.05, p, 5)[0]["set_distance_cm"]
+    for b in range(B):
+        ok = np.isfinite(truth[b]).all(axis=1)
+        A = est[b][ok].reshape(-1, 3)
+        A = A[np.isfinite(A).all(axis=1)]
+        want = to_cm(set_distance(A, truth[b][ok], p))
+        assert sd[b] == want or (np.isnan(sd[b]) and np.isnan(want))

@@ -186,6 +186,9 @@ def test_chunks_run_ahead_except_in_a_timing_run(make_cfg, monkeypatch, time_run
         return real(j, part)
 
     monkeypatch.setattr(run, "run_chunk", spy)
-    out = list(run.ahead(job, run.chunks(3, 1)))
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
+        out = list(run.ahead(job, run.chunks(3, 1), pool))
     assert [a.trial.tolist() for a in out] == [[0], [1], [2]]
     assert all(n.startswith(thread) for n in names) and len(names) == 3

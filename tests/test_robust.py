@@ -23,11 +23,12 @@ SAMPLE = Path(__file__).resolve().parent.parent / "data" / "recordings" / "synth
 
 
 def test_the_time_model_is_the_documented_formula(make_cfg):
-    """seconds = JOB_S + trials (steps (c_step + SCORE_US) 1e-6 + steps^2 SET_PAIR_NS 1e-9)
-    by hand for the default job (stb_phd, 100 steps, 20 trials), and the terms it adds."""
+    """seconds = JOB_S + trials (steps (c_step + SCORE_US) 1e-6) by hand for the default job
+    (stb_phd, 100 steps, 20 trials), and the terms it adds; linear in the steps too (the
+    set distance's search measures a few pairs a point: SCORE_US holds it)."""
     p = preflight
     est = p.estimate(make_cfg())
-    per_trial = 100 * (p.FILTER_US["stb_phd"] + p.SCORE_US) * 1e-6 + 100**2 * p.SET_PAIR_NS * 1e-9
+    per_trial = 100 * (p.FILTER_US["stb_phd"] + p.SCORE_US) * 1e-6
     assert est.seconds == pytest.approx(p.JOB_S + 20 * per_trial, rel=1e-12)
     double = p.estimate(make_cfg("trials=40")).seconds - p.JOB_S
     assert double == pytest.approx(2 * (est.seconds - p.JOB_S), rel=1e-12)
@@ -35,11 +36,13 @@ def test_the_time_model_is_the_documented_formula(make_cfg):
         make_cfg("filter=smc_phd", "filter.particles=1000", "filter.birth_particles=0")
     )
     step_us = p.FILTER_US["smc_phd"] + p.PARTICLE_US * 1000 + p.SCORE_US
-    assert smc.seconds == pytest.approx(p.JOB_S + 20 * (100 * step_us * 1e-6 + 1e4 * 4e-9))
+    assert smc.seconds == pytest.approx(p.JOB_S + 20 * (100 * step_us * 1e-6))
     loop = p.estimate(make_cfg("controller=posture")).seconds - est.seconds
     assert loop == pytest.approx(20 * 100 * p.CLOSED_LOOP_US * 1e-6)
-    long = p.estimate(make_cfg("T=500", "tau=0.001", "trials=1"))  # 5e5 steps: pairs dominate
-    assert "set distance" in long.driver and long.seconds > 5e5**2 * 4e-9
+    long = p.estimate(make_cfg("T=500", "tau=0.001", "trials=1")).seconds - p.JOB_S  # 5e5 steps
+    longer = p.estimate(make_cfg("T=1000", "tau=0.001", "trials=1")).seconds - p.JOB_S
+    assert long == pytest.approx(5e5 * (p.FILTER_US["stb_phd"] + p.SCORE_US) * 1e-6)
+    assert longer == pytest.approx(2 * long, rel=1e-12)
 
 
 def test_the_preflight_refuses_over_the_limit_and_says_a_long_estimate(make_cfg):

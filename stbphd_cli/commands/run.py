@@ -159,7 +159,7 @@ def check_job(cfg) -> str | None:
     a bad file raises RecordingError (a ValueError) naming its problem before any output
     is written."""
     if cfg.get("load"):
-        from stbphd_cli.identify import apply_load
+        from stbphd_cli.load_file import apply_load
 
         cfg = apply_load(cfg.copy())  # a bad load file raises ValueError, one line
     if cfg.source.name == "recording":

@@ -35,7 +35,7 @@ def main(argv: list[str]) -> int:
 
     from stbphd_cli.commands.run import _missing, _one_line, job_overrides, refused_overrides
     from stbphd_cli.config import register_configs, validate
-    from stbphd_cli.identify import apply_load
+    from stbphd_cli.load_file import apply_load
     from stbphd_cli.pipeline import prepare, resolve
     from stbphd_cli.run import WARMED, warm_key, warm_up
     from stbphd_cli.threads import small_dense

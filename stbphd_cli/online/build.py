@@ -206,7 +206,7 @@ def compose(overrides: Sequence[str]):
     from omegaconf.errors import OmegaConfBaseException
 
     from stbphd_cli.config import register_configs, validate
-    from stbphd_cli.identify import apply_load
+    from stbphd_cli.load_file import apply_load
     from stbphd_cli.resources import config_dir, one_line
 
     register_configs()

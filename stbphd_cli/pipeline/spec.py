@@ -10,7 +10,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from stbphd_cli.config import SourceParams, resolve_section
-from stbphd_cli.recordings.readers import RecordingParams
+from stbphd_cli.recordings.schema import RecordingParams
 from stbphd_cli.scoring.grasp import GraspParams
 from stbphd_cli.scoring.metrics import MetricsParams
 from stbphd_cli.sim.controller import ControllerParams

@@ -43,6 +43,65 @@ def _pow(x, p):
     return x * x if p == 2.0 else x**p
 
 
+# A pair is skipped when its distance along the search axis, times this, exceeds the nearest
+# distance found so far. The computed distance of a pair is at least |d_k| (1 - 3u), u = 2^-53
+# (one rounding in a square, in each of two sums and in the root), so no pair whose distance
+# could be the minimum is skipped: the minima are those of every pair.
+SLACK = 1.0 - 1e-12
+
+
+@inner
+def _nearest(P, T, dP, dT):
+    """dP[a] = min_i |P[a] - T[i]| and dT[i] = min_a |P[a] - T[i]| (P (n, 3), T (m, 3)),
+    each distance as _dist3(P, a, T, i) computes it, so the minima equal those of the full
+    n x m matrix bit for bit. Each point searches the other set in sorted order along the
+    axis where T spreads most (a lift: the vertical), outwards from its own place, and stops
+    on each side once the distance along the axis alone exceeds the nearest so far (SLACK).
+    The estimates search first, and every distance they measure bounds the true point's
+    nearest too, so the true points' searches start from a bound: a lift measures a few
+    pairs a point instead of n m; a cut held still, whose true points all lie within the
+    estimates' spread, measures about the n m pairs of the full matrix, once."""
+    n, m = P.shape[0], T.shape[0]
+    k, spread = 0, -1.0
+    for x in range(3):
+        lo, hi = np.inf, -np.inf
+        for i in range(m):
+            lo, hi = min(lo, T[i, x]), max(hi, T[i, x])
+        if hi - lo > spread:
+            k, spread = x, hi - lo
+    oT, oP = np.argsort(T[:, k]), np.argsort(P[:, k])
+    Ts, Ps = T[oT], P[oP]  # both sets in that order (copies: the same numbers)
+    near = np.full(m, np.inf)  # the true points' nearest so far, in Ts's order
+    for a in range(n):  # every pair it measures also bounds its true point's nearest
+        v, best = P[a, k], np.inf
+        pos = np.searchsorted(Ts[:, k], v)
+        for j in range(pos, m):
+            if (Ts[j, k] - v) * SLACK > best:
+                break
+            d = _dist3(P, a, Ts, j)
+            best = min(best, d)
+            near[j] = min(near[j], d)
+        for j in range(pos - 1, -1, -1):
+            if (v - Ts[j, k]) * SLACK > best:
+                break
+            d = _dist3(P, a, Ts, j)
+            best = min(best, d)
+            near[j] = min(near[j], d)
+        dP[a] = best
+    for j in range(m):  # from that bound: few pairs left to measure
+        v, best = Ts[j, k], near[j]
+        pos = np.searchsorted(Ps[:, k], v)
+        for q in range(pos, n):
+            if (Ps[q, k] - v) * SLACK > best:
+                break
+            best = min(best, _dist3(Ps, q, Ts, j))
+        for q in range(pos - 1, -1, -1):
+            if (v - Ps[q, k]) * SLACK > best:
+                break
+            best = min(best, _dist3(Ps, q, Ts, j))
+        dT[oT[j]] = best
+
+
 @njit(cache=True, nogil=True)
 def trial_metrics(b0, b1, est, n_est, truth, c, p, window, err, o, g, out):
     """Trials b0 .. b1 - 1 (jit.on_threads' blocks). Per step (B, N): err |x_hat - x| (NaN
@@ -140,12 +199,12 @@ def trial_metrics(b0, b1, est, n_est, truth, c, p, window, err, o, g, out):
                         for x in range(3):
                             pts[a, x] = est[b, t, j, x]
                         a += 1
-            da, dt = np.full(na, np.inf), np.full(ns, np.inf)
-            for a in range(na):
-                for i in range(ns):
-                    d = _dist3(pts, a, tb, idx[i])
-                    da[a] = min(da[a], d)
-                    dt[i] = min(dt[i], d)
+            ts = np.empty((ns, 3))
+            for i in range(ns):
+                for x in range(3):
+                    ts[i, x] = tb[idx[i], x]
+            da, dt = np.empty(na), np.empty(ns)
+            _nearest(pts, ts, da, dt)
             for a in range(na):
                 da[a] = _pow(da[a], p)
             for i in range(ns):
