@@ -138,6 +138,23 @@ def test_chunked_parquet_is_the_whole(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_numpy_columns_are_written_required_and_keep_their_nans(tmp_path):
+    """Columns given as numpy numbers are required (not nullable) in the file: a NaN is a
+    value, read back as NaN; the other columns (here strings) stay nullable."""
+    import pyarrow.parquet as pq
+
+    b = np.array([0.5, np.nan, 2.0, np.nan])
+    cols = {"i": np.arange(4), "b": b, "ok": b > 1, "name": np.array(list("wxyz"), object)}
+    with ParquetChunks(tmp_path / "x.parquet", "cfg: 1", "h") as w:
+        w.write({k: v[:2] for k, v in cols.items()})
+        w.write({k: v[2:] for k, v in cols.items()})
+    schema = pq.read_schema(tmp_path / "x.parquet")
+    assert [schema.field(n).nullable for n in cols] == [False, False, False, True]
+    back = pd.read_parquet(tmp_path / "x.parquet")
+    assert np.array_equal(back["b"].to_numpy(), b, equal_nan=True)
+    assert back["i"].tolist() == [0, 1, 2, 3] and back["name"].tolist() == list("wxyz")
+
+
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097])
 def test_pairwise_sum_is_numpys(n):
     a = np.random.default_rng(n).normal(size=n) * 1e3
