@@ -209,3 +209,72 @@ def test_chunks_run_ahead_except_in_a_timing_run(make_cfg, monkeypatch, time_run
         out = list(run.ahead(job, run.chunks(3, 1), pool))
     assert [a.trial.tolist() for a in out] == [[0], [1], [2]]
     assert all(n.startswith(thread) for n in names) and len(names) == 3
+
+
+def numpy_observations(sn, k0, k1, ok, target):
+    """The observation sets as step_range built them with numpy before they were compiled
+    (sensing._observations): the oracle."""
+    K = k1 - k0
+    avail = sn.available[:, k0:k1]
+    frame = np.full((sn.B, K), -1, dtype=np.int64)
+    b_idx, f_idx = np.nonzero(ok)  # row-major: later frames overwrite earlier ones
+    frame[b_idx, sn.frame_step[b_idx, f_idx] - k0] = f_idx
+    detected = frame >= 0
+    obs_true = np.zeros((sn.B, K, 3))
+    bb, kk = np.nonzero(detected)
+    ff = frame[bb, kk]
+    obs_true[bb, kk] = target[bb, sn.frame_index[bb, ff]] + sn.frame_error[bb, ff]
+    n_cl = np.diff(sn.clutter_off, axis=1)[:, k0:k1]
+    n_obs = np.where(avail, detected.astype(np.int64) + n_cl, 0)
+    off = np.concatenate([[0], np.cumsum(n_obs.ravel())]).astype(np.int64)
+    starts = off[:-1].reshape(n_obs.shape)
+    obs = np.empty((int(off[-1]), 3))
+    true_rows = avail & detected
+    obs[starts[true_rows]] = obs_true[true_rows]
+    keep = np.repeat(avail.ravel(), n_cl.ravel())
+    first = np.repeat((starts + true_rows).ravel(), n_cl.ravel())
+    src0 = sn.clutter_off[:, k0:k1].ravel()
+    rank = np.arange(keep.size) - np.repeat(np.cumsum(n_cl.ravel()) - n_cl.ravel(), n_cl.ravel())
+    src = np.repeat(src0, n_cl.ravel()) + rank
+    obs[(first + rank)[keep]] = sn.clutter[src[keep]]
+    offsets = np.concatenate([starts, off[1:].reshape(n_obs.shape)[:, -1:]], axis=1)
+    return obs, offsets, detected
+
+
+@pytest.mark.parametrize(
+    "ov",
+    [
+        ("loss=0.3", "sensor.clutter_rate=3"),  # lost steps, false points
+        ("world=paper", "world.camera_latency_ms=70"),  # frames off the step grid, late
+        ("sensor.p_detect=0.5", "sensor.clutter_rate=0.2"),
+    ],
+)
+def test_compiled_observations_are_numpys(make_cfg, ov):
+    """sensing._observations gives step_range's observation sets, offsets and detections of
+    the numpy code it replaced, exactly, for the whole stream and for a range of steps; and
+    camera_bias the numpy formula's value."""
+    from stbphd_cli.pipeline import sensing
+    from stbphd_cli.pipeline.truth import simulate
+
+    job = prepare(resolve(make_cfg("trials=6", "T=1", *ov)))
+    trials = np.arange(6)
+    truth, _ = simulate(job, trials)
+    sn = sensing.sensors(job.spec, job.spec.seed, trials, job.s, truth.mass)
+    for k0, k1 in ((0, job.spec.steps), (3, 11)):
+        sel = (sn.frame_step >= k0) & (sn.frame_step < k1)
+        p = sensing.worlds.detect_probability(sn.world, sn.units.p_detect, sn.frame_time, None)
+        ok = sel & (sn.frame_u < p)
+        got = sensing._observations(
+            k0, k1, ok, sn.frame_step, sn.frame_index, sn.frame_error, truth.target,
+            np.ascontiguousarray(sn.available[:, k0:k1]), sn.clutter_off, sn.clutter,
+        )  # fmt: skip
+        want = numpy_observations(sn, k0, k1, ok, truth.target)
+        assert got[0].shape[0] > 0
+        for g, w in zip(got, want, strict=True):
+            assert g.shape == w.shape and np.array_equal(g, w)
+    b = np.arange(sn.B)[:, None]
+    d = truth.target[b, sn.frame_index] - truth.fine.cog[b, sn.frame_index]
+    used = (sn.frame_step >= 0)[..., None]
+    mean = (d * used).sum(axis=1) / np.maximum(used.sum(axis=1), 1)
+    want = np.linalg.norm(mean, axis=1)
+    assert np.array_equal(sensing.camera_bias(sn, truth.fine.cog, truth.target), want)

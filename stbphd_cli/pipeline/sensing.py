@@ -68,6 +68,72 @@ def _ft_steps(b0, b1, k0, k1, s, L, alpha, last, eps_mg, gain, F, a_p, y, hist, 
                     out[b, k, i] = acc / (hi - lo)
 
 
+@njit(cache=True, nogil=True)
+def _observations(
+    k0, k1, ok, frame_step, frame_index, frame_error, target, avail, clutter_off, clutter
+):
+    """The flat observation sets of steps k0 .. k1 - 1 of B trials: each step's latest
+    frame handed over in it and detected (ok (B, F); a later frame overwrites an earlier
+    one), its target (B, N s + 1, 3) at the frame's fine sample plus the frame's error,
+    then the step's false points (clutter (C, 3), clutter_off (B, N + 1)); a lost step
+    (avail (B, K) False) has none. Returns obs (n, 3), offsets (B, K + 1) (step k of trial
+    b owns rows offsets[b, k] : offsets[b, k + 1]; trial b + 1 starts where b ends) and
+    detected (B, K). Copies and one addition a coordinate: numpy's numbers."""
+    B, F = ok.shape
+    K = k1 - k0
+    frame = np.full((B, K), -1, dtype=np.int64)
+    for b in range(B):
+        for f in range(F):
+            if ok[b, f]:
+                frame[b, frame_step[b, f] - k0] = f
+    detected = frame >= 0
+    offsets = np.empty((B, K + 1), dtype=np.int64)
+    n = 0
+    for b in range(B):
+        for k in range(K):
+            offsets[b, k] = n
+            if avail[b, k]:
+                n += np.int64(detected[b, k]) + clutter_off[b, k0 + k + 1] - clutter_off[b, k0 + k]
+        offsets[b, K] = n
+    obs = np.empty((n, 3))
+    for b in range(B):
+        for k in range(K):
+            if not avail[b, k]:
+                continue
+            r = offsets[b, k]
+            f = frame[b, k]
+            if f >= 0:
+                j = frame_index[b, f]
+                for i in range(3):
+                    obs[r, i] = target[b, j, i] + frame_error[b, f, i]
+                r += 1
+            for c in range(clutter_off[b, k0 + k], clutter_off[b, k0 + k + 1]):
+                for i in range(3):
+                    obs[r, i] = clutter[c, i]
+                r += 1
+    return obs, offsets, detected
+
+
+@njit(cache=True, nogil=True)
+def _camera_bias(frame_step, frame_index, cog, target, out):
+    """out[b] = |mean over the frames handed over (frame_step >= 0) of target - cog at the
+    frame's fine sample| (B,): the sum over the frames in order, as numpy's sum over that
+    axis adds, then the norm as np.linalg.norm adds its three squares."""
+    B, F = frame_step.shape
+    for b in range(B):
+        acc = np.zeros(3)
+        used = 0
+        for f in range(F):
+            j = frame_index[b, f]
+            u = 1.0 if frame_step[b, f] >= 0 else 0.0
+            for i in range(3):
+                d = (target[b, j, i] - cog[b, j, i]) * u
+                acc[i] = d if f == 0 else acc[i] + d
+            used += frame_step[b, f] >= 0
+        m0, m1, m2 = acc[0] / max(used, 1), acc[1] / max(used, 1), acc[2] / max(used, 1)
+        out[b] = np.sqrt((m0 * m0 + m1 * m1) + m2 * m2)
+
+
 @dataclass
 class Sensors:
     """A chunk's sensors (B trials of N steps, s fine samples a step): the world's unit
@@ -191,7 +257,6 @@ def step_range(
     each fine sample (B, N s + 1, 2) deg for the occlusion (None: upright)."""
     on_threads(_ft_steps, sn.B, k0, k1, sn.s, sn.L, sn.alpha, sn.last, sn.eps_mg,
                sn.units.gain, force_fine, grip_acc, sn.y, sn.hist, sn.clean)  # fmt: skip
-    K = k1 - k0
     avail = sn.available[:, k0:k1]
     force = np.where(avail[..., None], sn.clean[:, k0:k1] + sn.noise[:, k0:k1], np.nan)
     tq = np.where(avail[..., None], torque[:, k0:k1] + sn.torque_noise[:, k0:k1], np.nan)
@@ -202,40 +267,19 @@ def step_range(
         tilt = tilt_deg[np.arange(sn.B)[:, None], sn.frame_index]
     p = worlds.detect_probability(sn.world, sn.units.p_detect, sn.frame_time, tilt)
     ok = sel & (sn.frame_u < p)
-    frame = np.full((sn.B, K), -1, dtype=np.int64)
-    b_idx, f_idx = np.nonzero(ok)  # row-major: later frames overwrite earlier ones
-    frame[b_idx, sn.frame_step[b_idx, f_idx] - k0] = f_idx
-    detected = frame >= 0
-    obs_true = np.zeros((sn.B, K, 3))
-    bb, kk = np.nonzero(detected)
-    ff = frame[bb, kk]
-    obs_true[bb, kk] = target[bb, sn.frame_index[bb, ff]] + sn.frame_error[bb, ff]
-    # the flat observation sets: the true one (if detected) then the step's false points
-    n_cl = np.diff(sn.clutter_off, axis=1)[:, k0:k1]
-    n_obs = np.where(avail, detected.astype(np.int64) + n_cl, 0)
-    off = np.concatenate([[0], np.cumsum(n_obs.ravel())]).astype(np.int64)
-    starts = off[:-1].reshape(n_obs.shape)
-    obs = np.empty((int(off[-1]), 3))
-    true_rows = avail & detected
-    obs[starts[true_rows]] = obs_true[true_rows]
-    keep = np.repeat(avail.ravel(), n_cl.ravel())
-    first = np.repeat((starts + true_rows).ravel(), n_cl.ravel())
-    src0 = sn.clutter_off[:, k0:k1].ravel()
-    rank = np.arange(keep.size) - np.repeat(np.cumsum(n_cl.ravel()) - n_cl.ravel(), n_cl.ravel())
-    src = np.repeat(src0, n_cl.ravel()) + rank
-    obs[(first + rank)[keep]] = sn.clutter[src[keep]]
-    offsets = np.concatenate([starts, off[1:].reshape(n_obs.shape)[:, -1:]], axis=1)
+    obs, offsets, detected = _observations(
+        k0, k1, ok, sn.frame_step, sn.frame_index, sn.frame_error, target,
+        np.ascontiguousarray(avail), sn.clutter_off, sn.clutter,
+    )  # fmt: skip
     return MeasurementBatch(force, tq, obs, offsets, avail, detected)
 
 
 def camera_bias(sn: Sensors, cog_fine: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The norm of the mean offset of what the camera sees from the CoG over the frames it
-    handed over (B,) m (world_camera_bias_cm)."""
-    b = np.arange(sn.B)[:, None]
-    d = target[b, sn.frame_index] - cog_fine[b, sn.frame_index]
-    used = (sn.frame_step >= 0)[..., None]
-    mean = (d * used).sum(axis=1) / np.maximum(used.sum(axis=1), 1)
-    return np.linalg.norm(mean, axis=1)
+    handed over (B,) m (world_camera_bias_cm; compiled, _camera_bias)."""
+    out = np.empty(sn.B)
+    _camera_bias(sn.frame_step, sn.frame_index, cog_fine, target, out)
+    return out
 
 
 def first_frame(sn: Sensors, seed: int, trials: np.ndarray, target0: np.ndarray) -> np.ndarray:

@@ -52,7 +52,9 @@ def bodies(job: Job, trials: np.ndarray) -> Bodies:
     and the backend's bodies on them."""
     spec = job.spec
     cuts = build_cuts(spec.meat, spec.seed, trials)
-    plan = place_plan(job.profile, np.stack([c.grip_centre0 for c in cuts]))
+    # each cut's grip_centre0 (its claws' mean), for the chunk at once: numpy adds the claws
+    # in the same order along either axis
+    plan = place_plan(job.profile, np.stack([c.claws for c in cuts]).mean(axis=1))
     body = job.backend.chunk(spec.dynamics, cuts, plan, job.dt, spec.seed, trials)
     return Bodies(cuts, plan, body)
 
