@@ -120,8 +120,8 @@ def _camera_bias(frame_step, frame_index, cog, target, out):
     frame's fine sample| (B,): the sum over the frames in order, as numpy's sum over that
     axis adds, then the norm as np.linalg.norm adds its three squares."""
     B, F = frame_step.shape
+    acc = np.zeros(3)
     for b in range(B):
-        acc = np.zeros(3)
         used = 0
         for f in range(F):
             j = frame_index[b, f]

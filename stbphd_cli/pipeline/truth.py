@@ -40,9 +40,11 @@ class Truth:
 
 @dataclass(frozen=True)
 class Bodies:
-    """A chunk's cuts, plans (p (B, Nf + 1, 3); t, v, a shared) and dynamics backend."""
+    """A chunk's cuts, their claws at grasp (B, n, 3), plans (p (B, Nf + 1, 3); t, v, a
+    shared) and dynamics backend."""
 
     cuts: list[MeatCut]
+    claws: np.ndarray
     plan: GripperPlan
     body: object
 
@@ -52,11 +54,12 @@ def bodies(job: Job, trials: np.ndarray) -> Bodies:
     and the backend's bodies on them."""
     spec = job.spec
     cuts = build_cuts(spec.meat, spec.seed, trials)
+    claws = np.stack([c.claws for c in cuts])
     # each cut's grip_centre0 (its claws' mean), for the chunk at once: numpy adds the claws
     # in the same order along either axis
-    plan = place_plan(job.profile, np.stack([c.claws for c in cuts]).mean(axis=1))
+    plan = place_plan(job.profile, claws.mean(axis=1))
     body = job.backend.chunk(spec.dynamics, cuts, plan, job.dt, spec.seed, trials)
-    return Bodies(cuts, plan, body)
+    return Bodies(cuts, claws, plan, body)
 
 
 def read_out(job: Job, b: Bodies, fine: Fine, torque: np.ndarray, target: np.ndarray) -> Truth:
@@ -73,7 +76,7 @@ def read_out(job: Job, b: Bodies, fine: Fine, torque: np.ndarray, target: np.nda
         p.v[::s],
         np.array([c.mass for c in cuts]),
         np.array([c.volume for c in cuts]),
-        np.stack([c.claws for c in cuts]),
+        b.claws,
         fine,
         target,
         p.a,
