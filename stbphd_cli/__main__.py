@@ -1,3 +1,3 @@
-from stbphd_cli.cli import main
+from stbphd_cli.cli import entry
 
-raise SystemExit(main())
+entry()

@@ -97,3 +97,42 @@ def main(argv: list[str] | None = None) -> int:
             print(f"stbphd: error: {line}", file=sys.stderr)
             return 1
     return fail(f"unknown command {argv[0]!r}; available: {', '.join(COMMANDS)}")
+
+
+# threads that may be left at the exit: idle workers of the package's own pools (their
+# futures all awaited) -- anything else alive makes entry() exit the usual way
+OWN_THREADS = "stbphd-"
+
+
+def entry() -> None:
+    """The console script (and `python -m stbphd_cli`): main(), then out at once. When
+    main returns, every file is written, closed and renamed into place; what the
+    interpreter's teardown still does is free the loaded modules one object at a time
+    (numba's, LLVM's, Hydra's: ~0.2 s, measured in docs/performance.md) -- so, once the
+    streams and the log handlers are flushed and the atexit functions have run, os._exit
+    skips it. Only when no thread but the package's idle pool workers is alive (another
+    thread may still be writing); otherwise, and for an exception, the usual exit."""
+    import threading
+
+    code = main()
+    main_thread = threading.main_thread()
+    others = [t for t in threading.enumerate() if t is not main_thread]
+    if any(t.daemon is False and not t.name.startswith(OWN_THREADS) for t in others):
+        raise SystemExit(code)
+    exit_now(code)
+
+
+def exit_now(code: int) -> None:
+    """Flush what the process has buffered (stdio, logging's handlers, atexit's functions),
+    then os._exit(code)."""
+    import atexit
+    import logging
+
+    logging.shutdown()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more to say
+            pass
+    os._exit(code)

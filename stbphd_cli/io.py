@@ -94,6 +94,35 @@ def _required(schema, columns: dict):
     )
 
 
+# a float column whose first SAMPLE values hold at most FEW distinct ones (a time axis, a
+# channel that stays zero) is dictionary-encoded; the others are measurements, all distinct
+SAMPLE, FEW = 4096, 256
+
+
+def encodings(table) -> dict:
+    """ParquetWriter's settings for a step table, chosen from its first chunk: counters,
+    flags and few-valued float columns (SAMPLE, FEW) dictionary-encoded, Snappy-compressed
+    and with statistics; the other float columns (the measurements and estimates, distinct
+    values) plain, uncompressed and without statistics -- Snappy shrinks them by < 1 % and
+    the three cost ~40 % of the writing time (docs/performance.md). A reader's row
+    selection (trial, step, t) keeps its statistics."""
+    import numpy as np
+    import pyarrow as pa
+
+    plain = [
+        f.name
+        for f in table.schema
+        if pa.types.is_floating(f.type)
+        and np.unique(table.column(f.name).slice(0, SAMPLE).to_numpy()).size > FEW
+    ]
+    rest = [n for n in table.schema.names if n not in plain]
+    return {
+        "use_dictionary": rest,
+        "compression": {n: ("NONE" if n in plain else "SNAPPY") for n in table.schema.names},
+        "write_statistics": rest,
+    }
+
+
 class ParquetChunks:
     """A Parquet file written chunk by chunk (one row group each) into a temporary sibling,
     renamed to `path` by close(); abort() (or an exception inside `with`) removes it, so a
@@ -149,10 +178,7 @@ class ParquetChunks:
             if isinstance(df, dict):
                 table = table.cast(_required(table.schema, df))
             self.schema = table.schema
-            # dictionary encoding only where values repeat (counters and flags): on the float
-            # columns it costs a third of the writing time and saves nothing
-            low = [f.name for f in self.schema if not pa.types.is_floating(f.type)]
-            self.writer = pq.ParquetWriter(self.tmp, self.schema, use_dictionary=low)
+            self.writer = pq.ParquetWriter(self.tmp, self.schema, **encodings(table))
         else:
             table = arrow(self.schema)
         self.writer.write_table(table)

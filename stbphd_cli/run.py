@@ -190,8 +190,15 @@ def _warm(job: Job) -> None:
 
 
 def chunks(n: int, size: int) -> list[np.ndarray]:
-    """The trial numbers in chunks of `size`."""
-    return [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
+    """The trial numbers in chunks of `size`, the last one cut into a half and two quarters:
+    the last chunk is scored and written after every other is computed, alone on the
+    machine, so the smaller it is, the shorter that tail (a trial's numbers do not depend
+    on its chunk)."""
+    parts = [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
+    if len(parts) > 1 and parts[-1].size >= 8:
+        last = parts.pop()
+        parts += np.array_split(last, [last.size // 2, 3 * last.size // 4])
+    return parts
 
 
 def ahead(job: Job, parts: list[np.ndarray], pool) -> Iterator:

@@ -58,8 +58,11 @@ def task_hash(cfg: DictConfig, chdir: bool | None = None) -> str:
 def stored_hash(directory: Path) -> str | None:
     """The config hash of a run directory's outputs (either Parquet file), or None."""
     for name in sweep.OUTPUTS:
+        path = Path(directory) / name
+        if not path.exists():  # (a new run's directory: pyarrow is not imported to say so)
+            continue
         try:
-            h = read_metadata(Path(directory) / name).get("stbphd.config_hash")
+            h = read_metadata(path).get("stbphd.config_hash")
         except Exception:  # noqa: BLE001 -- missing or unreadable: no run there
             continue
         if h:

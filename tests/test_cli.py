@@ -55,6 +55,43 @@ def test_run_writes_both_parquet_files(tmp_path):
     assert "loss: 0.15" in meta["stbphd.config"] and meta["stbphd.version"]
     assert not list(d.glob("*.tmp"))
     assert "OSPA" in r.stderr  # the rich summary table
+    # the console script leaves by os._exit (cli.entry): the log was flushed before it
+    assert "wrote" in (d / "run.log").read_text()
+
+
+def test_entry_exits_the_usual_way_while_another_thread_runs(monkeypatch):
+    """cli.entry skips the interpreter's teardown only when no thread but the package's
+    idle pool workers is alive: here one is, so it raises SystemExit with main's code."""
+    import threading
+
+    from stbphd_cli import cli
+
+    monkeypatch.setattr(cli, "main", lambda: 3)
+    release = threading.Event()
+    other = threading.Thread(target=release.wait, name="someone-elses")
+    other.start()
+    try:
+        with pytest.raises(SystemExit) as e:
+            cli.entry()
+        assert e.value.code == 3
+    finally:
+        release.set()
+        other.join()
+
+
+def test_entry_exit_code_and_output_through_python_m(tmp_path):
+    """`python -m stbphd_cli` (cli.entry): main's exit code, and stdout flushed."""
+    r = subprocess.run(
+        [sys.executable, "-m", "stbphd_cli", "--version"], capture_output=True, text=True
+    )
+    assert r.returncode == 0 and r.stdout.startswith("stbphd ")
+    r = subprocess.run(
+        [sys.executable, "-m", "stbphd_cli", "run", "trials=0"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "trials=0" in r.stderr
 
 
 def test_same_command_gives_identical_data(tmp_path):

@@ -155,6 +155,43 @@ def test_numpy_columns_are_written_required_and_keep_their_nans(tmp_path):
     assert back["i"].tolist() == [0, 1, 2, 3] and back["name"].tolist() == list("wxyz")
 
 
+def test_measurement_columns_are_written_plain_and_the_rest_encoded(tmp_path):
+    """io.encodings, from the first chunk: a float column of distinct values is PLAIN,
+    uncompressed, without statistics; a few-valued float column (a time axis, zeros),
+    counters and flags dictionary-encoded, Snappy, with statistics; every value read back
+    bit for bit, NaNs included."""
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(0)
+    n = 6000
+    cols = {
+        "trial": np.repeat(np.arange(n // 100), 100),
+        "t": np.tile(np.arange(100) * 0.01, n // 100),
+        "x": rng.normal(size=n),
+        "zero": np.zeros(n),
+        "nan": np.where(rng.random(n) < 0.3, np.nan, rng.normal(size=n)),
+        "ok": rng.random(n) < 0.5,
+    }
+    with ParquetChunks(tmp_path / "x.parquet", "cfg: 1", "h") as w:
+        w.write({k: v[:4000] for k, v in cols.items()})
+        w.write({k: v[4000:] for k, v in cols.items()})
+    meta = pq.ParquetFile(tmp_path / "x.parquet").metadata
+    for g in range(meta.num_row_groups):
+        col = {meta.schema.column(i).name: meta.row_group(g).column(i) for i in range(6)}
+        for name in ("x", "nan"):
+            c = col[name]
+            assert c.compression == "UNCOMPRESSED" and not c.is_stats_set, name
+            assert "RLE_DICTIONARY" not in c.encodings and "PLAIN_DICTIONARY" not in c.encodings
+        for name in ("trial", "t", "zero", "ok"):
+            c = col[name]
+            assert c.compression == "SNAPPY" and c.is_stats_set, name
+        for name in ("trial", "t", "zero"):
+            assert {"RLE_DICTIONARY", "PLAIN_DICTIONARY"} & set(col[name].encodings), name
+    back = pd.read_parquet(tmp_path / "x.parquet")
+    for k, v in cols.items():
+        assert np.array_equal(back[k].to_numpy(), v, equal_nan=True), k
+
+
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097])
 def test_pairwise_sum_is_numpys(n):
     a = np.random.default_rng(n).normal(size=n) * 1e3
@@ -209,6 +246,30 @@ def test_chunks_run_ahead_except_in_a_timing_run(make_cfg, monkeypatch, time_run
         out = list(run.ahead(job, run.chunks(3, 1), pool))
     assert [a.trial.tolist() for a in out] == [[0], [1], [2]]
     assert all(n.startswith(thread) for n in names) and len(names) == 3
+
+
+@pytest.mark.parametrize("n, size", [(10000, 1024), (2000, 1024), (1000, 1024), (20, 8), (9, 8)])
+def test_chunks_cover_the_trials_in_order_and_end_small(n, size):
+    """run.chunks: every trial once, in order; chunks of `size` but the last, which is cut
+    into a half and two quarters when there are several (a short tail after the last)."""
+    from stbphd_cli import run
+
+    parts = run.chunks(n, size)
+    assert np.array_equal(np.concatenate(parts), np.arange(n))
+    assert all(p.size == size for p in parts[:-3]) and max(p.size for p in parts) <= size
+    if n > size:
+        last = n - size * ((n - 1) // size)
+        if last >= 8:
+            tail = [p.size for p in parts[-3:]]
+            assert sum(tail) == last and tail == [
+                last // 2,
+                3 * last // 4 - last // 2,
+                last - 3 * last // 4,
+            ]
+        else:
+            assert parts[-1].size == last
+    else:
+        assert len(parts) == 1
 
 
 def numpy_observations(sn, k0, k1, ok, target):

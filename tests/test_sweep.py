@@ -213,7 +213,7 @@ def test_two_processes_building_the_same_entry(tmp_path):
 
 
 def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch):
-    """commands/run.parse_each_yaml_once (a sweep's YAML files parsed once, not per job) and
+    """commands/composition.parse_each_yaml_once (a sweep's YAML files parsed once, not per job) and
     copy_sources_shallowly (the config repository copied shallowly per composition) change
     no composed config: a sweep's jobs composed with and without it give the same
     YAML, hydra node included; a file that does not parse still fails naming the file."""
@@ -223,7 +223,7 @@ def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch)
     from omegaconf import OmegaConf
 
     from stbphd_cli.commands import config_dir
-    from stbphd_cli.commands.run import copy_sources_shallowly, parse_each_yaml_once
+    from stbphd_cli.commands.composition import copy_sources_shallowly, parse_each_yaml_once
     from stbphd_cli.config import register_configs
 
     register_configs()

@@ -275,15 +275,16 @@ def run_once(overrides: list[str]) -> int:
     """A single run (no -m) as Hydra.run does it -- compose (with the hydra node), the
     callbacks, hydra.core.utils.run_job -- but composed once: the check (config.validate)
     reads the very config the job runs, where hydra.main would compose twice more (to find
-    the mode, then to run)."""
+    the mode, then to run); a composition made before is loaded (composition.composed)."""
     from hydra import initialize_config_dir
     from hydra._internal.callbacks import Callbacks
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.utils import JobStatus, run_job
     from hydra.errors import HydraException, MissingConfigException
-    from hydra.types import HydraContext, RunMode
+    from hydra.types import HydraContext
     from omegaconf.errors import OmegaConfBaseException
 
+    from stbphd_cli.commands.composition import composed
     from stbphd_cli.config import validate
     from stbphd_cli.lock import Busy, DirLock, Unusable
     from stbphd_cli.rundir import Created
@@ -294,12 +295,7 @@ def run_once(overrides: list[str]) -> int:
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
         hydra = GlobalHydra.instance().hydra
         try:
-            cfg = hydra.compose_config(
-                "config",
-                [*overrides, "hydra.mode=RUN"],  # as hydra.main adds it
-                run_mode=RunMode.RUN,
-                with_log_configuration=True,
-            )
+            cfg = composed(hydra, overrides)
             problem = "; ".join(validate(cfg)) or check_job(cfg)
             problem, note = run_dir_problem(cfg, problem)
         except MissingConfigException as e:
@@ -341,98 +337,6 @@ def run_once(overrides: list[str]) -> int:
             lock.release()
 
 
-def compose_each_job_once() -> None:
-    """Hydra's sweeper composes every job to check the batch (Sweeper.validate_batch_is_legal)
-    and the basic launcher composes it again to run it, ~0.15 s each: keep the first
-    composition of a (master config, overrides) pair and hand it to the second call, with
-    the master's resolver cache as Hydra copies it. The same config either way (a
-    composition is a function of its overrides); not a copy, since the check discards its
-    result unread; the second use frees it."""
-    from hydra._internal.config_loader_impl import ConfigLoaderImpl
-    from omegaconf import OmegaConf
-
-    original = ConfigLoaderImpl.load_sweep_config
-    if getattr(original, "shared", False):
-        return
-    kept: dict = {}
-
-    def load_sweep_config(self, master_config, sweep_overrides):
-        key = (id(master_config), tuple(sweep_overrides))
-        cfg = kept.pop(key, None)
-        if cfg is None:
-            cfg = original(self, master_config, sweep_overrides)
-            kept[key] = cfg
-            return cfg
-        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
-        return cfg
-
-    load_sweep_config.shared = True
-    ConfigLoaderImpl.load_sweep_config = load_sweep_config
-
-
-def copy_sources_shallowly() -> None:
-    """Every composition wraps the config repository in a CachingConfigRepository, which
-    deep-copies it (its sources, the config store's structured configs with them: ~7 % of a
-    composition) only so that re-initialising its search path cannot touch the original;
-    but ConfigRepository.initialize_sources rebinds its `sources` to a new list of new
-    sources, so a shallow copy keeps the original as untouched (hydra-core 1.3)."""
-    import copy
-
-    from hydra._internal.config_repository import CachingConfigRepository
-
-    if getattr(CachingConfigRepository.__init__, "shared", False):
-        return
-
-    def __init__(self, delegate) -> None:
-        self.delegate = copy.copy(delegate)
-        self.cache = {}
-
-    __init__.shared = True
-    CachingConfigRepository.__init__ = __init__
-
-
-def parse_each_yaml_once() -> None:
-    """Hydra composes every job of a sweep from the same YAML files and parses each of them
-    again for every job (PyYAML in Python: ~35 % of a composition). Keep each file's parsed
-    content, keyed by its text, and build the config from a copy of it as OmegaConf.load
-    does after parsing (omegaconf 2.3): the same config, since parsing is a function of the
-    text. A file that does not parse is handed to OmegaConf.load itself, whose error names
-    the file."""
-    import copy
-    import io
-
-    import yaml
-    from omegaconf import OmegaConf
-    from omegaconf._utils import get_yaml_loader
-
-    original = OmegaConf.load
-    if getattr(original, "shared", False):
-        return
-    parsed: dict = {}
-
-    def load(file_):
-        if isinstance(file_, (str, os.PathLike)):
-            with io.open(os.path.abspath(file_), encoding="utf-8") as f:
-                text = f.read()
-        elif hasattr(file_, "read") and hasattr(file_, "seek"):
-            text = file_.read()
-            file_.seek(0)
-        else:
-            return original(file_)
-        if text not in parsed:
-            try:
-                parsed[text] = yaml.load(text, Loader=get_yaml_loader())
-            except yaml.YAMLError:
-                return original(file_)
-        obj = parsed[text]
-        if obj is not None and not isinstance(obj, (list, dict, str)):
-            return original(file_)
-        return OmegaConf.create() if obj is None else OmegaConf.create(copy.deepcopy(obj))
-
-    load.shared = True
-    OmegaConf.load = load
-
-
 def main(argv: list[str]) -> int:
     import hydra
     from hydra._internal.utils import get_args_parser
@@ -455,6 +359,12 @@ def main(argv: list[str]) -> int:
     if launches and plain and not args.multirun and not args.experimental_rerun:
         return run_once(args.overrides)
     if launches and args.multirun:  # a sweep composes many jobs: compose each one cheaply
+        from stbphd_cli.commands.composition import (
+            compose_each_job_once,
+            copy_sources_shallowly,
+            parse_each_yaml_once,
+        )
+
         parse_each_yaml_once()
         copy_sources_shallowly()
         compose_each_job_once()

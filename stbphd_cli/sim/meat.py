@@ -273,34 +273,37 @@ def _relative(b0, b1, phases, amplitude, out):
 
 
 @njit(cache=True, nogil=True)
-def _offsets(b0, b1, axes, idx, k, phi, amp, fat_z, bone, ratios, out):
+def _offsets(b0, b1, axes, idx, pts, k, phi, amp, fat_z, bone, ratios, out):
     """The CoG offset sum_i rho_i x_i / sum_i rho_i (DensityField.relative's rho) of trials
-    b0 .. b1 - 1 at the grid points x_i = (axes[0][idx_i0], axes[1][idx_i1], axes[2][idx_i2]).
-    The points lie on a tensor grid, so each plane wave is cos(k_x x + k_y y + k_z z + phi)
-    = Re(P[a, b] Q[c]) with P = e^{i k_x x_a} e^{i k_y y_b} (a table per mode) and Q =
-    e^{i (k_z z_c + phi)}: two products a point instead of a cosine."""
+    b0 .. b1 - 1 at the grid points x_i = pts[i] = (axes[0][idx_i0], axes[1][idx_i1],
+    axes[2][idx_i2]). The points lie on a tensor grid, so each plane wave is cos(k_x x +
+    k_y y + k_z z + phi) = Re(P[a, b] Q[c]) with P = e^{i k_x x_a} e^{i k_y y_b} (a table
+    per mode) and Q = e^{i (k_z z_c + phi)}: two products a point instead of a cosine. A
+    point's modes are summed in their order, one point after the other (its grid indices
+    read once, not once a mode)."""
     N, J, n = idx.shape[0], k.shape[1], axes.shape[1]
-    Pr, Pi = np.empty((n, n)), np.empty((n, n))
-    Qr, Qi = np.empty(n), np.empty(n)
+    Pr, Pi = np.empty((J, n, n)), np.empty((J, n, n))
+    Qr, Qi = np.empty((J, n)), np.empty((J, n))
     Cb, Sb = np.empty(n), np.empty(n)
     f = np.empty(N)
     for b in range(b0, b1):
-        for i in range(N):
-            f[i] = 0.0
         for j in range(J):
             for q in range(n):
-                Qr[q] = np.cos(k[b, j, 2] * axes[2, q] + phi[b, j])
-                Qi[q] = np.sin(k[b, j, 2] * axes[2, q] + phi[b, j])
+                Qr[j, q] = np.cos(k[b, j, 2] * axes[2, q] + phi[b, j])
+                Qi[j, q] = np.sin(k[b, j, 2] * axes[2, q] + phi[b, j])
                 Cb[q], Sb[q] = np.cos(k[b, j, 1] * axes[1, q]), np.sin(k[b, j, 1] * axes[1, q])
             for qa in range(n):
                 ca, sa = np.cos(k[b, j, 0] * axes[0, qa]), np.sin(k[b, j, 0] * axes[0, qa])
                 for qb in range(n):
                     cb, sb = Cb[qb], Sb[qb]
-                    Pr[qa, qb] = ca * cb - sa * sb
-                    Pi[qa, qb] = ca * sb + sa * cb
-            for i in range(N):
-                ia, ib, ic = idx[i, 0], idx[i, 1], idx[i, 2]
-                f[i] += Pr[ia, ib] * Qr[ic] - Pi[ia, ib] * Qi[ic]
+                    Pr[j, qa, qb] = ca * cb - sa * sb
+                    Pi[j, qa, qb] = ca * sb + sa * cb
+        for i in range(N):
+            ia, ib, ic = idx[i, 0], idx[i, 1], idx[i, 2]
+            acc = 0.0
+            for j in range(J):
+                acc += Pr[j, ia, ib] * Qr[j, ic] - Pi[j, ia, ib] * Qi[j, ic]
+            f[i] = acc
         mean = 0.0
         for i in range(N):
             mean += f[i]
@@ -313,7 +316,7 @@ def _offsets(b0, b1, axes, idx, k, phi, amp, fat_z, bone, ratios, out):
         scale = amp[b] / std if std > 0 else 0.0
         tot, cx, cy, cz = 0.0, 0.0, 0.0, 0.0
         for i in range(N):
-            x, y, z = axes[0, idx[i, 0]], axes[1, idx[i, 1]], axes[2, idx[i, 2]]
+            x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
             c = 1.0
             if z > fat_z[b]:
                 c = ratios[0]
@@ -436,6 +439,7 @@ def density_offsets(geo: CutGeometry, fields: list[DensityField]) -> np.ndarray:
     args = (
         np.ascontiguousarray(geo.axes),
         np.ascontiguousarray(geo.index),
+        np.ascontiguousarray(geo.points, dtype=float),
         k,
         np.stack([f.phi for f in fields]),
         np.array([f.amplitude for f in fields]),

@@ -1,0 +1,135 @@
+"""commands/composition.py: a single run's composition kept in the cache is Hydra's own
+composition (the whole config, the hydra node included), its key changes with every input
+it lists, and a broken or missing cache only means composing again."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from hydra import initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.types import RunMode
+from omegaconf import OmegaConf
+
+from stbphd_cli.commands import composition
+from stbphd_cli.commands.composition import composed, inputs_digest, split_run_dir
+from stbphd_cli.resources import config_dir
+
+
+@pytest.fixture
+def hydra(tmp_path, monkeypatch):
+    """A Hydra instance as run_once has it, the cache in tmp_path."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv(composition.CACHE_ENV, raising=False)
+    (tmp_path / "cache").mkdir(mode=0o700)
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
+        yield GlobalHydra.instance().hydra
+
+
+def hydras_own(hydra, overrides):
+    cfg = hydra.compose_config("config", [*overrides, "hydra.mode=RUN"], run_mode=RunMode.RUN)
+    return OmegaConf.to_yaml(cfg)
+
+
+def entries(tmp_path):
+    return sorted((tmp_path / "cache" / "compose").glob("*.pkl"))
+
+
+CASES = [
+    ["trials=10", "hydra.run.dir='/tmp/quoted/x'"],  # not a plain path: in the key
+    ["trials=10", "hydra.run.dir=/tmp/abc/big", "progress=false"],
+    ["filter=lmb", "gamma=0.5", "hydra.run.dir=runs/a-1.b+c@d%e"],
+    ["filter=smc_phd", "hydra.job.chdir=true", "hydra.run.dir=/tmp/x/y"],  # two Hydra overrides
+    ["world=paper"],
+]
+
+
+@pytest.mark.parametrize("overrides", CASES)
+def test_a_cached_composition_is_hydras_own(hydra, tmp_path, overrides):
+    """Composed (and cached), then loaded: both are Hydra's composition of the same
+    overrides, run directory and all, the second without composing."""
+    want = hydras_own(hydra, overrides)
+    assert OmegaConf.to_yaml(composed(hydra, overrides)) == want
+    assert len(entries(tmp_path)) == 1
+
+    def no(*a, **k):
+        raise AssertionError("composed again")
+
+    original, hydra.compose_config = hydra.compose_config, no
+    try:
+        again = composed(hydra, overrides)
+    finally:
+        hydra.compose_config = original
+    assert OmegaConf.to_yaml(again) == want
+    assert OmegaConf.is_struct(again) and not OmegaConf.is_readonly(again.hydra)
+
+
+def test_runs_differing_in_their_directory_share_an_entry(hydra, tmp_path):
+    for d in ("/tmp/a/1", "/tmp/b/2", "out/c"):
+        cfg = composed(hydra, ["trials=10", f"hydra.run.dir={d}"])
+        assert cfg.hydra.run.dir == d
+        assert list(cfg.hydra.overrides.hydra) == [f"hydra.run.dir={d}", "hydra.mode=RUN"]
+    assert len(entries(tmp_path)) == 1
+    composed(hydra, ["trials=11", "hydra.run.dir=/tmp/a/1"])
+    assert len(entries(tmp_path)) == 2
+
+
+@pytest.mark.parametrize(
+    "overrides, split",
+    [
+        (["a=1", "hydra.run.dir=/x/y"], (["a=1"], "/x/y")),
+        (["hydra.run.dir=relative"], None),  # no "/": Hydra might read it as a number or bool
+        (["hydra.run.dir='/x/y'"], None),  # quoted
+        (["hydra.run.dir=/x/${now:%H}"], None),  # an interpolation
+        (["hydra.run.dir=/x/y", "hydra.verbose=true"], None),
+        (["hydra.job.chdir=true"], None),
+    ],
+)
+def test_only_a_plain_run_directory_is_left_out_of_the_key(overrides, split):
+    assert split_run_dir(overrides) == (split or (overrides, None))
+
+
+def test_the_key_follows_every_input(tmp_path, monkeypatch):
+    """A changed override, working directory or config file is another key."""
+    base = inputs_digest(["trials=10"])
+    assert inputs_digest(["trials=10"]) == base
+    assert inputs_digest(["trials=11"]) != base
+    assert inputs_digest(["trials=10", "gamma=0.5"]) != base
+    monkeypatch.chdir(tmp_path)
+    assert inputs_digest(["trials=10"]) != base
+    monkeypatch.undo()
+    conf = tmp_path / "conf"
+    shutil.copytree(config_dir(), conf)
+    monkeypatch.setattr("stbphd_cli.resources.config_dir", lambda: str(conf))
+    same_files = inputs_digest(["trials=10"])
+    assert same_files != base  # another directory
+    (conf / "filter" / "stb_phd.yaml").write_text(
+        (conf / "filter" / "stb_phd.yaml").read_text() + "\n# edited\n"
+    )
+    assert inputs_digest(["trials=10"]) != same_files
+
+
+def test_a_broken_entry_is_composed_again(hydra, tmp_path):
+    overrides = ["trials=10", "hydra.run.dir=/tmp/q/r"]
+    composed(hydra, overrides)
+    (entry,) = entries(tmp_path)
+    entry.write_bytes(b"not a pickle")
+    assert OmegaConf.to_yaml(composed(hydra, overrides)) == hydras_own(hydra, overrides)
+    assert entry.read_bytes() != b"not a pickle"  # written again
+
+
+def test_no_cache_when_turned_off_or_unwritable(hydra, tmp_path, monkeypatch):
+    monkeypatch.setenv(composition.CACHE_ENV, "0")
+    composed(hydra, ["trials=10"])
+    assert entries(tmp_path) == []
+    monkeypatch.delenv(composition.CACHE_ENV)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "missing" / "deeper"))
+    assert OmegaConf.to_yaml(composed(hydra, ["trials=10"])) == hydras_own(hydra, ["trials=10"])
+
+
+def test_entries_are_bounded(hydra, tmp_path, monkeypatch):
+    monkeypatch.setattr(composition, "KEEP", 4)
+    for n in range(1, 8):
+        composed(hydra, [f"trials={n}"])
+    assert len(entries(tmp_path)) <= 4
