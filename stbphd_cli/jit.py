@@ -1,5 +1,6 @@
 """What the compiled kernels share: the decorator of helpers called only from compiled code,
-numpy's summation order, and a runner of a kernel over slices of a batch on threads.
+numpy's summation order, the calling thread's CPU clock, and a runner of a kernel over
+slices of a batch on threads.
 
 Kernels that must reproduce numpy's numbers add as numpy does: `pairwise_sum` is numpy's
 pairwise summation (the order np.sum and np.mean add in, and a row sum along a contiguous
@@ -8,12 +9,16 @@ last axis; tested against them for many lengths).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import config, njit
+from llvmlite import ir
+from numba import config, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from stbphd_cli.threads import job_threads
 
@@ -67,6 +72,47 @@ def numpy_sum(a):
     return pairwise_sum(a, 0, a.shape[0])
 
 
+# the thread's CPU clock, as time.thread_time reads it (clock_gettime; None where the platform
+# has no such clock: a kernel's time is then NaN, not a made-up number)
+THREAD_CLOCK = getattr(time, "CLOCK_THREAD_CPUTIME_ID", None)
+if THREAD_CLOCK is not None:  # the symbol for the compiled code, cached code included
+    import llvmlite.binding as _llvm
+
+    _llvm.add_symbol(
+        "clock_gettime", ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value
+    )
+
+
+@intrinsic
+def _clock(typingctx):
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        if THREAD_CLOCK is None:
+            return ir.Constant(f64, float("nan"))
+        i32, i64 = ir.IntType(32), ir.IntType(64)
+        timespec = ir.LiteralStructType([i64, i64])  # (tv_sec, tv_nsec), 64-bit POSIX
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(i32, [i32, timespec.as_pointer()]), "clock_gettime"
+        )
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(fn, [ir.Constant(i32, THREAD_CLOCK), ts])
+        sec = builder.sitofp(builder.load(cgutils.gep_inbounds(builder, ts, 0, 0)), f64)
+        nsec = builder.sitofp(builder.load(cgutils.gep_inbounds(builder, ts, 0, 1)), f64)
+        return builder.fadd(sec, builder.fmul(nsec, ir.Constant(f64, 1e-9)))
+
+    return types.float64(), codegen
+
+
+@inner
+def thread_clock():
+    """The CPU time (s) of the calling thread, from compiled code: clock_gettime of
+    CLOCK_THREAD_CPUTIME_ID, what time.thread_time reads (tested against it). A kernel
+    times each trial with it (compiled/__init__.py: ChunkOutputs.seconds): what the trial's
+    computation cost, whatever else ran on the machine, without the ~9 us a call from
+    Python costs in argument checks."""
+    return _clock()
+
+
 def threads() -> int:
     """Threads a batch runs on: the job's share of the cores (threads.job_threads), at most
     NUMBA_NUM_THREADS."""
@@ -80,46 +126,29 @@ BLOCKS_PER_THREAD = 4
 INLINE_S = 2e-3
 
 
-def on_threads(kernel, B: int, *args, timed: bool = False) -> np.ndarray | None:
+def on_threads(kernel, B: int, *args) -> None:
     """kernel(b0, b1, *args) on contiguous blocks of the B trials, BLOCKS_PER_THREAD blocks
     per thread taken from one queue (the kernels release the GIL and write only their own
     trials' rows). Small blocks rather than one slice a thread: when another process holds
     a core, the thread sharing it takes fewer blocks instead of making the others wait.
-    timed: one call per trial instead, each timed by the CPU time of the thread that ran it
-    (time.thread_time: what the trial's computation cost, whatever else ran in its chunk or
-    on the machine; on an idle core it is the wall time), returning the seconds of every
-    trial (B,). The first block
-    runs on this thread; when it shows the whole to be below INLINE_S, so does the rest.
-    Which thread runs a trial never changes its numbers."""
+    The first block runs on this thread; when it shows the whole to be below INLINE_S, so
+    does the rest. Which thread runs a trial never changes its numbers."""
     n = min(threads(), B)
-    seconds = np.zeros(B) if timed else None
     if n <= 1:
-        _run_block(kernel, 0, B, args, seconds)
-        return seconds
+        kernel(0, B, *args)
+        return
     edges = np.unique(np.linspace(0, B, n * BLOCKS_PER_THREAD + 1).astype(np.int64))
     blocks = list(zip(edges[:-1], edges[1:], strict=True))
     # the first block here, timed: if the whole would be small, the rest here as well
     t0 = time.perf_counter()
-    _run_block(kernel, *blocks[0], args, seconds)
+    kernel(*blocks[0], *args)
     if (time.perf_counter() - t0) * len(blocks) < INLINE_S:
         for a, b in blocks[1:]:
-            _run_block(kernel, a, b, args, seconds)
-        return seconds
-    jobs = [_pool(n).submit(_run_block, kernel, a, b, args, seconds) for a, b in blocks[1:]]
+            kernel(a, b, *args)
+        return
+    jobs = [_pool(n).submit(kernel, a, b, *args) for a, b in blocks[1:]]
     for job in jobs:
         job.result()
-    return seconds
-
-
-def _run_block(kernel, b0: int, b1: int, args: tuple, seconds: np.ndarray | None) -> None:
-    if seconds is None:
-        kernel(b0, b1, *args)
-        return
-    clock = time.thread_time
-    for b in range(b0, b1):
-        t0 = clock()
-        kernel(b, b + 1, *args)
-        seconds[b] = clock() - t0
 
 
 @functools.cache

@@ -91,7 +91,7 @@ def run_steps(c: Chunk):
     for t in range(T):
         one = ChunkOutputs.empty(B, 1, int(f.cap))
         advance(f.KERNEL, f.model.tau, st, step_slice(inp, t), f.constants(), one)
-        for full, part in zip(out, one, strict=True):
+        for full, part in zip(out.numbers(), one.numbers(), strict=True):
             full[:, t] = part[:, 0]
     return st, out
 
@@ -109,7 +109,8 @@ def oracle(c: Chunk, b: int):
 
 
 def assert_outputs_equal(a: ChunkOutputs, b: ChunkOutputs) -> None:
-    for x, y in zip(a, b, strict=True):
+    """The same numbers (the seconds, a time, aside)."""
+    for x, y in zip(a.numbers(), b.numbers(), strict=True):
         np.testing.assert_array_equal(x, y)
 
 

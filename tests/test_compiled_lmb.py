@@ -295,7 +295,7 @@ def test_a_trial_does_not_depend_on_its_chunk_or_threads(make_cfg):
     st2 = filt.initial_state(m0, P0)
     for b0, b1 in ((0, 3), (3, 8)):
         lmb_advance(b0, b1, filt.model.tau, st2, inp, filt.constants(), blocks)
-    for x, y, z in zip(whole, alone, blocks, strict=True):
+    for x, y, z in zip(whole.numbers(), alone.numbers(), blocks.numbers(), strict=True):
         np.testing.assert_array_equal(x[3], y[0])
         np.testing.assert_array_equal(x, z)
     for x, y, z in zip(st, st3, st2, strict=True):
@@ -315,7 +315,7 @@ def test_one_call_over_n_steps_equals_n_calls_of_one_step(make_cfg):
         )  # fmt: skip
         out = ChunkOutputs.empty(4, 1, filt.cap)
         advance(filt.KERNEL, filt.model.tau, st1, one, filt.constants(), out)
-        for x, y in zip(whole, out, strict=True):
+        for x, y in zip(whole.numbers(), out.numbers(), strict=True):
             np.testing.assert_array_equal(x[:, t], y[:, 0])
     for x, y in zip(st, st1, strict=True):
         np.testing.assert_array_equal(x, y)
@@ -329,7 +329,7 @@ def test_fewer_estimate_slots_rerun_the_trials_that_need_more(make_cfg):
     full, _ = filt.run_chunk(inp, m0, P0, slots=filt.cap)
     one, _ = filt.run_chunk(inp, m0, P0, slots=1)
     assert full.n_est.max() >= 2
-    for x, y in zip(full, one, strict=True):
+    for x, y in zip(full.numbers(), one.numbers(), strict=True):
         np.testing.assert_array_equal(x, y)
 
 

@@ -173,7 +173,7 @@ def test_a_trial_alone_equals_the_trial_in_a_chunk_and_on_any_thread_split(make_
     filt, inp, m0, P0 = chunk_inputs(make_cfg, 8, "loss=0.2", "sensor.clutter_rate=1.0")
     whole, _ = filt.run_chunk(inp, m0, P0)
     alone, _ = filt.run_chunk(inp.rows(np.array([3])), m0[3:4], P0)
-    for x, y in zip(whole, alone, strict=True):
+    for x, y in zip(whole.numbers(), alone.numbers(), strict=True):
         np.testing.assert_array_equal(x[3], y[0])
     T = inp.avail.shape[1]
     one, two = ChunkOutputs.empty(8, T, 1), ChunkOutputs.empty(8, T, 1)
@@ -182,7 +182,7 @@ def test_a_trial_alone_equals_the_trial_in_a_chunk_and_on_any_thread_split(make_
     smc_advance(0, 8, tau, st1, inp, k, one)
     smc_advance(0, 3, tau, st2, inp, k, two)
     smc_advance(3, 8, tau, st2, inp, k, two)
-    for x, y in zip((*one, *st1), (*two, *st2), strict=True):
+    for x, y in zip((*one.numbers(), *st1), (*two.numbers(), *st2), strict=True):
         np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(one.est, whole.est[:, :, :1])
 
@@ -200,9 +200,9 @@ def test_one_call_over_n_steps_equals_n_calls_of_one_step(make_cfg):
         )  # fmt: skip
         o = ChunkOutputs.empty(3, 1, 1)
         advance(smc_advance, filt.model.tau, st1, step, filt.constants(), o)
-        for whole, part in zip(out1, o, strict=True):
+        for whole, part in zip(out1.numbers(), o.numbers(), strict=True):
             whole[:, t] = part[:, 0]
-    for x, y in zip((*out, *st), (*out1, *st1), strict=True):
+    for x, y in zip((*out.numbers(), *st), (*out1.numbers(), *st1), strict=True):
         np.testing.assert_array_equal(x, y)
 
 

@@ -3,6 +3,7 @@ chunk it runs in, the chunk size or the threads -- for every source and world; t
 loop without correction is the open loop; the flat measurement layouts join and split
 exactly; chunked Parquet is the whole; summation kernels equal numpy's."""
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -98,12 +99,43 @@ def test_run_job_chunks_do_not_change_the_files(make_cfg, tmp_path):
     assert_same(out[3], out[1024])
 
 
-def test_times_are_each_trials_own(make_cfg):
-    """comp_time_s is measured per trial (one timed kernel call each), not a chunk's time
-    divided by its trials: the trials of one chunk have different times."""
-    job = prepare(resolve(make_cfg("T=2")))
+@pytest.mark.parametrize(
+    "name",
+    ["stb_phd", "gm_phd", "kf", "ukf", "lmb", "tpmbm", "phd_ha", "smc_phd", "starting_point"],
+)
+def test_times_are_each_trials_own(make_cfg, name):
+    """comp_time_s is measured per trial (each kernel times each of its trials with the
+    thread's CPU clock, jit.thread_clock), not a chunk's time divided by its trials: the
+    trials of one chunk have different times, every one of them written."""
+    job = prepare(resolve(make_cfg("T=2", f"filter={name}")))
     a = run_chunk(job, np.arange(20))
     assert (a.seconds > 0).all() and np.unique(a.seconds).size > 10
+
+
+def test_the_kernels_clock_is_the_threads_cpu_time():
+    """jit.thread_clock reads the clock time.thread_time reads: around compiled work of
+    ~50 ms, the compiled difference lies within the Python one (which adds the call)."""
+    from numba import njit
+
+    from stbphd_cli.jit import thread_clock
+
+    @njit(nogil=True)
+    def busy(n, out):
+        t0 = thread_clock()
+        s = 0.0
+        for i in range(n):
+            s += np.sin(i * 1e-3)
+        out[0] = thread_clock() - t0
+        out[1] = t0
+        return s
+
+    out = np.zeros(2)
+    busy(10, out)
+    t0 = time.thread_time()
+    busy(3_000_000, out)
+    py = time.thread_time() - t0
+    assert 0.01 < out[0] <= py + 1e-6 and out[0] > 0.8 * py
+    assert abs(out[1] - t0) < py + 0.01  # the same clock, not another one's epoch
 
 
 def test_steps_join_into_the_flat_layout():

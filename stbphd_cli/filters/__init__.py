@@ -182,7 +182,7 @@ class ChunkFilter(FilterBase):
         seeds = np.array([seed_of(rng)], dtype=np.uint64)
         inp = ChunkInputs(u[None], batch.available, batch.obs, batch.off, self.noise(1), seeds)
         out, _ = self.run_chunk(inp, m0[None], P0)
-        return StreamOutput(*(x[0] for x in out))
+        return StreamOutput(*(x[0] for x in out.numbers()))
 
 
 def seed_of(rng: np.random.Generator | None) -> int:

@@ -59,6 +59,6 @@ def run_closed(job, trials: np.ndarray) -> TrialArrays:
     width = max(1, int(max(o.n_est.max(initial=0) for o in outs)))
     joined = ChunkOutputs(
         *(np.concatenate([getattr(o, f)[:, :, :width] if f == "est" else getattr(o, f)
-                          for o in outs], axis=1) for f in ChunkOutputs._fields)
+                          for o in outs], axis=1) for f in ChunkOutputs._fields[:-1]), seconds
     )  # fmt: skip
     return assemble(job, trials, truth, meas, joined, seconds, m0, fmass, tilts, rates, sn)

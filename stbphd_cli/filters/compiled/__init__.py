@@ -13,7 +13,9 @@ filter):
                    `inp` (ChunkInputs) from the state they are in, step t's outputs written to
                    row t of `out` (ChunkOutputs); tau (s) the step (the Tracker's may change
                    from call to call); trial b reads and writes only row b, so a trial's
-                   numbers do not depend on the chunk it runs in or on the threads.
+                   numbers do not depend on the chunk it runs in or on the threads; each
+                   trial's CPU seconds (jit.thread_clock from its start to its end) into
+                   out.seconds[b].
 
 One call with all N steps runs open-loop streams (run_streams); a call per step runs the
 closed loop (the controller needs each estimate before the next step) and the online Tracker.
@@ -25,7 +27,8 @@ trial b owning rows off[b, t] : off[b, t + 1] (off (B, T + 1), int64), noise (B,
 noise intensities [q, q_miss] (Q = q G G^T, a lost step's Q + q_miss G G^T: filters/model.py),
 seeds (B,) uint64 the trials' own randomness (particle filters). Outputs: est (B, T, S, 3)
 NaN-padded (S estimate slots), n_est (B, T) the estimates extracted (may exceed S: see
-run_streams), est_cov (B, T, 3, 3) of the heaviest, kl (B, T), fired (B, T), refs (B, T, 3).
+run_streams), est_cov (B, T, 3, 3) of the heaviest, kl (B, T), fired (B, T), refs (B, T, 3),
+seconds (B,) of the last call (0 for a trial that had stopped).
 """
 
 from __future__ import annotations
@@ -60,10 +63,11 @@ class ChunkOutputs(NamedTuple):
     kl: np.ndarray
     fired: np.ndarray
     refs: np.ndarray
+    seconds: np.ndarray
 
     @classmethod
     def empty(cls, B: int, T: int, slots: int) -> "ChunkOutputs":
-        """B trials of T steps with no estimate yet (NaN, zero counts)."""
+        """B trials of T steps with no estimate yet (NaN, zero counts and seconds)."""
         return cls(
             np.full((B, T, slots, 3), np.nan),
             np.zeros((B, T), dtype=np.int64),
@@ -71,7 +75,13 @@ class ChunkOutputs(NamedTuple):
             np.full((B, T), np.nan),
             np.zeros((B, T), dtype=np.bool_),
             np.full((B, T, 3), np.nan),
+            np.zeros(B),
         )
+
+    def numbers(self) -> tuple:
+        """The outputs with a step axis, all but the seconds: what a trial computed (its
+        seconds are its time, never the same twice)."""
+        return tuple(self)[:-1]
 
 
 def check_status(status: np.ndarray) -> None:
@@ -84,11 +94,12 @@ def check_status(status: np.ndarray) -> None:
 def advance(
     kernel, tau: float, st, inp: ChunkInputs, k, out: ChunkOutputs, timed: bool = False
 ) -> np.ndarray | None:
-    """kernel(b0, b1, tau, st, inp, k, out) over the chunk's trials on threads; timed: each
-    trial's own seconds (B,) (jit.on_threads)."""
-    seconds = on_threads(kernel, inp.avail.shape[0], float(tau), st, inp, k, out, timed=timed)
+    """kernel(b0, b1, tau, st, inp, k, out) over the chunk's trials on threads
+    (jit.on_threads); timed: each trial's own seconds (B,), out.seconds (the kernel's
+    thread_clock: the CPU time of the thread that ran it)."""
+    on_threads(kernel, inp.avail.shape[0], float(tau), st, inp, k, out)
     check_status(st.status)
-    return seconds
+    return out.seconds.copy() if timed else None
 
 
 def run_streams(

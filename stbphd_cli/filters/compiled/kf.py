@@ -28,6 +28,7 @@ from stbphd_cli.filters.compiled.algebra import (
     process_noise,
     quad3,
 )
+from stbphd_cli.jit import thread_clock
 
 
 class KfConstants(NamedTuple):
@@ -70,6 +71,7 @@ def kf_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         m, P = np.empty((2, 6)), np.empty((2, 6, 6))  # slot 0 the state, slot 1 the new one
         for a in range(6):
             m[0, a] = st.m[b, a]
@@ -124,3 +126,4 @@ def kf_advance(b0, b1, tau, st, inp, k, out):
             st.m[b, a] = m[0, a]
             for c in range(6):
                 st.P[b, a, c] = P[0, a, c]
+        out.seconds[b] = thread_clock() - t_start

@@ -41,7 +41,7 @@ from stbphd_cli.filters.compiled.algebra import (
 )
 from stbphd_cli.filters.compiled.phd import reduce_mixture
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
-from stbphd_cli.jit import inner, pairwise_sum
+from stbphd_cli.jit import inner, pairwise_sum, thread_clock
 
 
 class LmbConstants(NamedTuple):
@@ -308,6 +308,7 @@ def lmb_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         T_steps = inp.avail.shape[1]
         m_max = 0
         for t in range(T_steps):
@@ -442,3 +443,4 @@ def lmb_advance(b0, b1, tau, st, inp, k, out):
             out.n_est[b, t] = cnt
         st.n[b] = n
         st.next_label[b] = next_label
+        out.seconds[b] = thread_clock() - t_start

@@ -32,7 +32,7 @@ from stbphd_cli.filters.compiled.algebra import (
     tril_inv3,
 )
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
-from stbphd_cli.jit import inner
+from stbphd_cli.jit import inner, thread_clock
 
 # reference_anchor: posterior re-anchors once reanchor_s of stream time has passed, to within
 # this (s): steps of tau summed to reanchor_s fall short of it by rounding (10 x 0.01 < 0.1).
@@ -372,6 +372,7 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         T_steps = inp.avail.shape[1]
         m_max = 0
         for t in range(T_steps):
@@ -528,3 +529,4 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
         st.J[b] = J
         st.n_res[b] = n_res
         st.since[b] = since
+        out.seconds[b] = thread_clock() - t_start

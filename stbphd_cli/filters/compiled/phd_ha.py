@@ -39,7 +39,7 @@ from stbphd_cli.filters.compiled.algebra import (
     process_noise,
 )
 from stbphd_cli.filters.compiled.phd import phd_update, reduce_mixture, write_estimates
-from stbphd_cli.jit import inner
+from stbphd_cli.jit import inner, thread_clock
 
 JACOBI_SWEEPS = 32  # never reached: cyclic Jacobi converges quadratically (<= 4 sweeps seen)
 JACOBI_OFF = 1e-36  # stop when sum of squared off-diagonals <= this x ||A||_F^2 (1e-18 relative)
@@ -245,6 +245,7 @@ def phd_ha_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         T_steps = inp.avail.shape[1]
         m_max = 0
         for t in range(T_steps):
@@ -306,3 +307,4 @@ def phd_ha_advance(b0, b1, tau, st, inp, k, out):
             write_estimates(w, m, P, J, k.extract, k.max_weight, out, b, t)
         st.J[b] = J
         st.k[b] = n
+        out.seconds[b] = thread_clock() - t_start

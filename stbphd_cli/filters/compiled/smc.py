@@ -38,7 +38,7 @@ from numba import njit
 
 from stbphd_cli.draws import STREAM, _u53, key, philox, uniform_pair
 from stbphd_cli.filters.compiled.algebra import cog_structure, control
-from stbphd_cli.jit import inner, on_threads, pairwise_sum
+from stbphd_cli.jit import inner, on_threads, pairwise_sum, thread_clock
 
 STEP = 4294967296  # 2^32 counter blocks a step
 NOISE, BIRTH, RESAMPLE, RESEED, ROUGHEN = (
@@ -481,6 +481,7 @@ def smc_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         X, w, last_u, anchor = st.X[b], st.w[b], st.last_u[b], st.anchor[b]
         k0, k1 = split(inp.seeds[b])
         sd = np.sqrt(inp.noise[b, 0])
@@ -540,3 +541,4 @@ def smc_advance(b0, b1, tau, st, inp, k, out):
                 out.n_est[b, t] = 1
         st.n[b] = n
         st.k[b] = step
+        out.seconds[b] = thread_clock() - t_start

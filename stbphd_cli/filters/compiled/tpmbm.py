@@ -51,7 +51,7 @@ from stbphd_cli.filters.compiled.tpmbm_hyp import (
     new_bernoullis,
 )
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
-from stbphd_cli.jit import inner
+from stbphd_cli.jit import inner, thread_clock
 
 
 class TpmbmConstants(NamedTuple):
@@ -237,6 +237,7 @@ def tpmbm_advance(b0, b1, tau, st, inp, k, out):
         T_steps = inp.avail.shape[1]
         if st.status[b] or T_steps == 0:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         Mx = 1
         for t in range(T_steps):
             Mx = max(Mx, inp.off[b, t + 1] - inp.off[b, t])
@@ -437,6 +438,7 @@ def tpmbm_advance(b0, b1, tau, st, inp, k, out):
                 for a in range(3):
                     for c in range(3):
                         out.est_cov[b, t, a, c] = ncP[s, a, c]
+        out.seconds[b] = thread_clock() - t_start
         if st.status[b]:
             continue
         # the windows of the final pool, then into the state
@@ -455,3 +457,4 @@ def tpmbm_advance(b0, b1, tau, st, inp, k, out):
                 for c in range(nq):
                     st.P[b, q, a, c] = P2[q, a, c]
         st.n_hyp[b], st.n_pool[b], st.n_ppp[b] = n_hyp, n_pool, J
+        out.seconds[b] = thread_clock() - t_start

@@ -42,7 +42,7 @@ from stbphd_cli.filters.compiled.algebra import (
     tril_inv3,
 )
 from stbphd_cli.filters.compiled.kf import KfState, kf_state
-from stbphd_cli.jit import inner
+from stbphd_cli.jit import inner, thread_clock
 
 UkfState = KfState  # the Gaussian N(m, P) and the held control, as the Kalman filter's
 ukf_state = kf_state
@@ -192,6 +192,7 @@ def ukf_advance(b0, b1, tau, st, inp, k, out):
     for b in range(b0, b1):
         if st.status[b]:
             continue
+        t_start = thread_clock()  # the trial's own CPU time (out.seconds)
         m, P = np.empty((2, 6)), np.empty((2, 6, 6))  # slot 0 the state, slot 1 scratch
         copy_component(st.m, st.P, b, m, P, I0)
         last_u, Bu = st.last_u[b], np.empty(6)
@@ -226,3 +227,4 @@ def ukf_advance(b0, b1, tau, st, inp, k, out):
                     out.est_cov[b, t, a, c] = P[0, a, c]
             out.n_est[b, t] = 1
         copy_component(m, P, I0, st.m, st.P, b)
+        out.seconds[b] = thread_clock() - t_start
