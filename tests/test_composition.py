@@ -13,7 +13,7 @@ from hydra.types import RunMode
 from omegaconf import OmegaConf
 
 from stbphd_cli.commands import composition
-from stbphd_cli.commands.composition import composed, inputs_digest, split_run_dir
+from stbphd_cli.commands.composition import composed, inputs_digest
 from stbphd_cli.resources import config_dir
 
 
@@ -37,18 +37,22 @@ def entries(tmp_path):
 
 
 CASES = [
-    ["trials=10", "hydra.run.dir='/tmp/quoted/x'"],  # not a plain path: in the key
+    ["trials=10", "hydra.run.dir='/tmp/quoted/x'"],
     ["trials=10", "hydra.run.dir=/tmp/abc/big", "progress=false"],
     ["filter=lmb", "gamma=0.5", "hydra.run.dir=runs/a-1.b+c@d%e"],
-    ["filter=smc_phd", "hydra.job.chdir=true", "hydra.run.dir=/tmp/x/y"],  # two Hydra overrides
-    ["world=paper"],
+    ["filter=smc_phd", "hydra.job.chdir=true", "hydra.run.dir=/tmp/x/y", "sensor.p_detect=0.9"],
+    ["world=paper", "meat=pork_5_25", "loss=0.2", "tag=t1"],
+    ["+extra_key=3", "trials=5"],
+    ["~chunk", "trials=5"],
+    ["trials=5", "filter=kf", "hydra.job.name=other", "seed=7", "T=2"],
 ]
 
 
 @pytest.mark.parametrize("overrides", CASES)
 def test_a_cached_composition_is_hydras_own(hydra, tmp_path, overrides):
     """Composed (and cached), then loaded: both are Hydra's composition of the same
-    overrides, run directory and all, the second without composing."""
+    overrides, values, run directory and the hydra node all, the second without
+    composing."""
     want = hydras_own(hydra, overrides)
     assert OmegaConf.to_yaml(composed(hydra, overrides)) == want
     assert len(entries(tmp_path)) == 1
@@ -65,29 +69,29 @@ def test_a_cached_composition_is_hydras_own(hydra, tmp_path, overrides):
     assert OmegaConf.is_struct(again) and not OmegaConf.is_readonly(again.hydra)
 
 
-def test_runs_differing_in_their_directory_share_an_entry(hydra, tmp_path):
-    for d in ("/tmp/a/1", "/tmp/b/2", "out/c"):
-        cfg = composed(hydra, ["trials=10", f"hydra.run.dir={d}"])
-        assert cfg.hydra.run.dir == d
+def test_runs_differing_in_their_values_share_an_entry(hydra, tmp_path):
+    for d, n in (("/tmp/a/1", 10), ("/tmp/b/2", 20000), ("out/c", 3)):
+        cfg = composed(hydra, [f"trials={n}", f"hydra.run.dir={d}"])
+        assert cfg.hydra.run.dir == d and cfg.trials == n
         assert list(cfg.hydra.overrides.hydra) == [f"hydra.run.dir={d}", "hydra.mode=RUN"]
+        assert cfg.hydra.job.override_dirname == f"trials={n}"
     assert len(entries(tmp_path)) == 1
-    composed(hydra, ["trials=11", "hydra.run.dir=/tmp/a/1"])
+    composed(hydra, ["filter=lmb", "trials=3"])  # another choice of a config group
     assert len(entries(tmp_path)) == 2
 
 
 @pytest.mark.parametrize(
-    "overrides, split",
-    [
-        (["a=1", "hydra.run.dir=/x/y"], (["a=1"], "/x/y")),
-        (["hydra.run.dir=relative"], None),  # no "/": Hydra might read it as a number or bool
-        (["hydra.run.dir='/x/y'"], None),  # quoted
-        (["hydra.run.dir=/x/${now:%H}"], None),  # an interpolation
-        (["hydra.run.dir=/x/y", "hydra.verbose=true"], None),
-        (["hydra.job.chdir=true"], None),
-    ],
+    "overrides",
+    [["trials=abc"], ["no_such_key=1"], ["filter=no_such_filter"], ["trials=1,2"], ["+trials=3"]],
 )
-def test_only_a_plain_run_directory_is_left_out_of_the_key(overrides, split):
-    assert split_run_dir(overrides) == (split or (overrides, None))
+def test_a_refused_override_is_hydras_refusal(hydra, overrides):
+    """What Hydra refuses, composed refuses with Hydra's own exception and message."""
+    with pytest.raises(Exception) as want:
+        hydras_own(hydra, overrides)
+    composed(hydra, ["trials=4"])  # an entry for the config groups of the default
+    with pytest.raises(type(want.value)) as got:
+        composed(hydra, overrides)
+    assert str(got.value) == str(want.value)
 
 
 def test_the_key_follows_every_input(tmp_path, monkeypatch):

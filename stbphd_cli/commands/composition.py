@@ -2,15 +2,17 @@
 
 A single run composes its config once (commands/run.py: run_once); composing it takes
 ~0.19 s of the ~2 s a run spends before its first trial (docs/performance.md), always with
-the same result for the same inputs. So `composed` keeps each composition in the private
-cache: the first run of a set of overrides composes it with Hydra and pickles it, a later
-run with the same inputs loads it (~4 ms). The inputs, all in the key:
+the same result for the same inputs. So `composed` keeps compositions in the private cache:
+the first run of a choice of config groups composes it with Hydra and pickles it, a later
+run with the same inputs loads it (~4 ms) and sets its values into it as Hydra does (tested
+against Hydra's composition). The inputs, all in the key:
 
 - the bytes of every file of the config directory and of the package's sources (the
   structured schemas the package registers live there), the package's version;
 - the versions of hydra-core and omegaconf, and the plugins Hydra can find (the files of
   every `hydra_plugins` directory on the path, by name, size and modification time);
-- the config directory, the working directory (hydra.runtime.cwd) and the overrides.
+- the config directory, the working directory (hydra.runtime.cwd) and the overrides that
+  choose config groups (`filter=lmb`, `experiment=table4`; the values are set after).
 
 A composition is unresolved (`${now:...}`, `${oc.env:...}` are resolved by the run, as
 before). The entries live in NUMBA_CACHE_DIR/compose: a directory checked to be private
@@ -27,7 +29,6 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
-import re
 import tempfile
 from pathlib import Path
 
@@ -38,57 +39,96 @@ KEEP = 256  # entries kept; past that, the older half is removed
 def composed(hydra, overrides: list[str]):
     """The run's config: Hydra.compose_config("config", overrides + hydra.mode=RUN) for a
     single run, with its logging configured, as run_once composed it -- from the cache when
-    these inputs were composed before. A run directory given as the only Hydra override
-    (`hydra.run.dir=PATH`, a plain path) is left out of the key and set into the cached
-    composition as Hydra's override sets it (with_run_dir), so that runs differing only in
-    their directory share one entry."""
+    its config groups were composed before. The key holds the overrides that choose config
+    groups (and any Hydra cannot take as a plain value); the values (`trials=10000`,
+    `hydra.run.dir=...`, `sensor.p_detect=0.9`) are applied to the cached composition as
+    Hydra applies them (with_values), so that runs differing only in values share one
+    entry. Anything unusual -- verbose logging, hydra.job.env_copy, a value Hydra would
+    refuse -- is composed by Hydra itself, whose message a refusal then is."""
     from hydra.core.utils import configure_log
     from hydra.types import RunMode
 
-    rest, run_dir = split_run_dir(overrides)
-    path = _entry(rest)
-    cfg = _load(path) if path is not None else None
-    if cfg is None or cfg.hydra.verbose or cfg.hydra.job.env_copy:  # (env_copy: reads env)
-        cfg = hydra.compose_config(
+    parsed = _parsed(overrides)
+    path = cfg = None
+    if parsed is not None:
+        is_value = [_is_value(hydra, o) for o in parsed[:-1]]
+        values = [o for o, v in zip(parsed[:-1], is_value, strict=True) if v]
+        groups = [o.input_line for o, v in zip(parsed[:-1], is_value, strict=True) if not v]
+        path = _entry(groups)
+    if path is not None:
+        base = _load(path)
+        if base is None:
+            base = hydra.compose_config("config", [*groups, "hydra.mode=RUN"], RunMode.RUN)
+            _save(path, base)
+        cfg = with_values(base, values, parsed)
+    if cfg is None or cfg.hydra.verbose or cfg.hydra.job.env_copy:
+        return hydra.compose_config(
             "config",
-            [*rest, "hydra.mode=RUN"],  # as hydra.main adds it
+            [*overrides, "hydra.mode=RUN"],  # as hydra.main adds it
             run_mode=RunMode.RUN,
             with_log_configuration=True,
         )
-        if path is not None:
-            _save(path, cfg)
-    else:  # what with_log_configuration does
-        configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)
-    return with_run_dir(cfg, run_dir) if run_dir is not None else cfg
+    configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)  # as with_log_configuration
+    return cfg
 
 
-# a run directory the cache can set itself: a path Hydra's override grammar reads as that very
-# string (no quoting, interpolation, escapes, lists, spaces; a "/" so never a number or bool)
-PLAIN_PATH = re.compile(r"[A-Za-z0-9_.+@%/-]*/[A-Za-z0-9_.+@%/-]*")
-RUN_DIR = "hydra.run.dir="
+# value overrides of these would be overwritten or ignored by Hydra's composition: composed
+HYDRA_OWN = (
+    "hydra.runtime",
+    "hydra.overrides",
+    "hydra.job.override_dirname",
+    "hydra.job.config_name",
+    "hydra.mode",
+)
 
 
-def split_run_dir(overrides: list[str]) -> tuple[list[str], str | None]:
-    """(the other overrides, the run directory) when `hydra.run.dir=PATH` (PLAIN_PATH) is
-    the only Hydra override; else (overrides, None)."""
-    hydra_ones = [o for o in overrides if o.lstrip("+~").startswith("hydra.")]
-    if len(hydra_ones) != 1 or not hydra_ones[0].startswith(RUN_DIR):
-        return list(overrides), None
-    value = hydra_ones[0][len(RUN_DIR) :]
-    if not PLAIN_PATH.fullmatch(value):
-        return list(overrides), None
-    return [o for o in overrides if o is not hydra_ones[0]], value
+def _parsed(overrides: list[str]):
+    """The overrides parsed by Hydra's own parser (None if it refuses them: Hydra's
+    composition then says why), hydra.mode=RUN last as run_once gives it."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        return OverridesParser.create().parse_overrides([*overrides, "hydra.mode=RUN"])
+    except Exception:  # noqa: BLE001 -- Hydra's composition gives the message
+        return None
 
 
-def with_run_dir(cfg, run_dir: str):
-    """cfg as Hydra composes it with `hydra.run.dir=run_dir` first among its Hydra
-    overrides (ConfigLoaderImpl._load_configuration_impl: the value set, the override's
-    text listed in hydra.overrides.hydra); tested against Hydra's own composition."""
+def _is_value(hydra, o) -> bool:
+    """Whether Hydra takes override `o` as a value set into the composed config (not a
+    config group choice: defaults_list.Overrides' rule), and one this cache may set."""
+    key = o.key_or_group
+    if o.is_sweep_override() or o.package is not None or isinstance(o.value(), (dict, list)):
+        return False
+    if key.startswith(HYDRA_OWN) or "/" in key:
+        return False
+    return not hydra.config_loader.repository.group_exists(key)
+
+
+def with_values(cfg, values, parsed):
+    """cfg (the composition of the config groups with hydra.mode=RUN, changed in place)
+    with the value overrides `values` applied as ConfigLoaderImpl._load_configuration_impl
+    applies them (its own _apply_overrides_to_config), the override lists and
+    override_dirname as it writes them from all the overrides `parsed`; None if a value is
+    refused (Hydra's composition then says why). Tested against Hydra's composition of the
+    same overrides."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
     from omegaconf import open_dict
 
+    try:
+        ConfigLoaderImpl._apply_overrides_to_config(values, cfg)
+    except Exception:  # noqa: BLE001 -- refused: Hydra's composition gives the message
+        return None
+    app = [o for o in parsed if not o.is_hydra_override()]
     with open_dict(cfg.hydra):
-        cfg.hydra.run.dir = run_dir
-        cfg.hydra.overrides.hydra.insert(0, RUN_DIR + run_dir)
+        cfg.hydra.overrides.hydra = [o.input_line for o in parsed if o.is_hydra_override()]
+        cfg.hydra.overrides.task = [o.input_line for o in app]
+        dirname = cfg.hydra.job.config.override_dirname
+        cfg.hydra.job.override_dirname = get_overrides_dirname(
+            overrides=app,
+            kv_sep=dirname.kv_sep,
+            item_sep=dirname.item_sep,
+            exclude_keys=dirname.exclude_keys,
+        )
     return cfg
 
 
