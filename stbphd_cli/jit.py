@@ -72,6 +72,35 @@ def numpy_sum(a):
     return pairwise_sum(a, 0, a.shape[0])
 
 
+def _blas_without_scipy_linalg() -> None:
+    """numba.np.linalg.ensure_blas, the same answer without importing scipy.linalg. numba
+    asks it once when its CPU target loads (numba.np.arraymath: is np.dot available?) and
+    again when it compiles a function calling BLAS; the original imports
+    scipy.linalg.cython_blas, and with it all of scipy.linalg: ~0.25 s of every run's
+    start, for kernels none of which calls BLAS (a kernel that does gets the module from
+    numba's own C helpers on its first call, as before). This checks that the module is
+    installed (its file) and keeps numba's own guard against a BLAS of the other integer
+    width; ImportError as the original when there is none."""
+    import importlib.util
+    import os
+
+    spec = importlib.util.find_spec("scipy")
+    roots = list(spec.submodule_search_locations or []) if spec else []
+    linalg = [os.path.join(r, "linalg") for r in roots if os.path.isdir(os.path.join(r, "linalg"))]
+    if not any(n.startswith("cython_blas.") for d in linalg for n in os.listdir(d)):
+        raise ImportError("scipy 0.16+ is required for linear algebra")
+    check = getattr(_nplinalg, "_check_lapack_int_width", None)
+    if check is not None:
+        check()
+
+
+# installed before numba's CPU target first loads (at the first compiled call), which is
+# after every kernel module imported this one; left alone if numba has no such function
+import numba.np.linalg as _nplinalg  # noqa: E402
+
+if callable(getattr(_nplinalg, "ensure_blas", None)):
+    _nplinalg.ensure_blas = _blas_without_scipy_linalg
+
 # the thread's CPU clock, as time.thread_time reads it (clock_gettime; None where the platform
 # has no such clock: a kernel's time is then NaN, not a made-up number)
 THREAD_CLOCK = getattr(time, "CLOCK_THREAD_CPUTIME_ID", None)

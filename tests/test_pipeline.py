@@ -112,6 +112,36 @@ def test_times_are_each_trials_own(make_cfg, name):
     assert (a.seconds > 0).all() and np.unique(a.seconds).size > 10
 
 
+def test_a_run_does_not_import_scipy_linalg_and_blas_still_works(tmp_path):
+    """jit's ensure_blas shim: a default run never imports scipy.linalg (numba's check no
+    longer does, and no kernel of the run calls BLAS); a compiled function that does call
+    BLAS still gets numpy's numbers (numba's C helpers import it on that first call)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from stbphd_cli.cli import main; "
+        f"main(['run', 'trials=3', 'progress=false', 'hydra.run.dir={tmp_path / 'r'}']); "
+        "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[-2:] == ["False", "True"]  # numba's target loaded, scipy not
+
+    from numba import njit
+
+    import stbphd_cli.jit  # noqa: F401 (the shim)
+
+    @njit
+    def blas(a, b):
+        return np.dot(a, b), a @ b
+
+    rng = np.random.default_rng(2)
+    a, b = rng.normal(size=(4, 5)), rng.normal(size=(5, 3))
+    d, m = blas(a[0], b[:, 0].copy())
+    assert np.isclose(d, a[0] @ b[:, 0]) and np.allclose(blas(a, b)[1], a @ b)
+
+
 def test_the_kernels_clock_is_the_threads_cpu_time():
     """jit.thread_clock reads the clock time.thread_time reads: around compiled work of
     ~50 ms, the compiled difference lies within the Python one (which adds the call)."""

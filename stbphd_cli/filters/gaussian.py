@@ -284,7 +284,10 @@ def gaussian_kl(m0: np.ndarray, P0: np.ndarray, m1: np.ndarray, P1: np.ndarray) 
     A = mm(L1i, L0)  # tr(P1^-1 P0) = |L1^-1 L0|_F^2
     y = mv(L1i, m1 - m0)
     logdet = 2.0 * (np.sum(np.log(np.diag(L1))) - np.sum(np.log(np.diag(L0))))
-    return 0.5 * (np.sum(A * A) + y @ y - k + logdet)
+    yy = 0.0  # y . y term by term (BLAS ddot's order for a few terms; no BLAS call)
+    for i in range(k):
+        yy += y[i] * y[i]
+    return 0.5 * (np.sum(A * A) + yy - k + logdet)
 
 
 @njit(cache=True)

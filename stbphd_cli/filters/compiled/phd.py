@@ -246,7 +246,10 @@ def kl_to_reference(m, P, j, ref, RF, logdiag_R, T, y, d):
     for i in range(3):
         for c in range(3):
             sAA += T[1, i, c] * T[1, i, c]
-    return 0.5 * (((sAA + np.dot(y, y)) - 3) + logdet), True
+    yy = 0.0  # y . y term by term, as gaussian.gaussian_kl sums it (no BLAS call)
+    for q in range(3):
+        yy += y[q] * y[q]
+    return 0.5 * (((sAA + yy) - 3) + logdet), True
 
 
 @inner
