@@ -80,6 +80,22 @@ def test_runs_differing_in_their_values_share_an_entry(hydra, tmp_path):
     assert len(entries(tmp_path)) == 2
 
 
+def test_each_run_resolves_its_own_run_directory(hydra, tmp_path):
+    """The default run directory (`${now:...}-${stbphd.unique:}`) is resolved by each run,
+    never taken from the run that made the cache entry: two runs a second apart get two
+    directories, and the entry holds no resolution."""
+    import pickle
+    import time
+
+    first = composed(hydra, ["trials=3"])
+    a = first.hydra.run.dir  # resolved (and cached in this config object)
+    time.sleep(1.1)
+    b = composed(hydra, ["trials=3"]).hydra.run.dir
+    assert a != b
+    (entry,) = entries(tmp_path)
+    assert not pickle.loads(entry.read_bytes())._metadata.resolver_cache
+
+
 @pytest.mark.parametrize(
     "overrides",
     [["trials=abc"], ["no_such_key=1"], ["filter=no_such_filter"], ["trials=1,2"], ["+trials=3"]],

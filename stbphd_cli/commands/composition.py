@@ -47,6 +47,7 @@ def composed(hydra, overrides: list[str]):
     refuse -- is composed by Hydra itself, whose message a refusal then is."""
     from hydra.core.utils import configure_log
     from hydra.types import RunMode
+    from omegaconf import OmegaConf
 
     parsed = _parsed(overrides)
     path = cfg = None
@@ -56,9 +57,14 @@ def composed(hydra, overrides: list[str]):
         groups = [o.input_line for o, v in zip(parsed[:-1], is_value, strict=True) if not v]
         path = _entry(groups)
     if path is not None:
-        base = _load(path)
+        base, fresh = _load(path), False
         if base is None:
             base = hydra.compose_config("config", [*groups, "hydra.mode=RUN"], RunMode.RUN)
+            fresh = True
+        # resolutions cached in a composition (`${now:...}`, `${stbphd.unique:}` of the run
+        # directory) belong to the run that made it: neither kept nor reused
+        OmegaConf.clear_cache(base)
+        if fresh:
             _save(path, base)
         cfg = with_values(base, values, parsed)
     if cfg is None or cfg.hydra.verbose or cfg.hydra.job.env_copy:
