@@ -166,18 +166,22 @@ def inputs_digest(overrides: list[str]) -> str:
     return h.hexdigest()[:32]
 
 
-def _files(root: str):
-    """(relative path, bytes) of the files under root (config and sources: .yaml, .py), in
-    a fixed order."""
-    out = []
+def _walk(root: str):
+    """(path, path relative to root) of every file under root, __pycache__ aside, in a
+    fixed order."""
     for base, dirs, names in os.walk(root):
         dirs[:] = sorted(d for d in dirs if d != "__pycache__")
         for n in sorted(names):
-            if n.endswith((".yaml", ".yml", ".py")):
-                p = os.path.join(base, n)
-                with open(p, "rb") as f:
-                    out.append((os.path.relpath(p, root), f.read()))
-    return out
+            p = os.path.join(base, n)
+            yield p, os.path.relpath(p, root)
+
+
+def _files(root: str):
+    """(relative path, bytes) of the config and source files (.yaml, .py) under root."""
+    for p, rel in _walk(root):
+        if p.endswith((".yaml", ".yml", ".py")):
+            with open(p, "rb") as f:
+                yield rel, f.read()
 
 
 def _plugin_files() -> list[str]:
@@ -189,12 +193,9 @@ def _plugin_files() -> list[str]:
         return []
     out = []
     for d in sorted(hydra_plugins.__path__):
-        for base, dirs, names in os.walk(d):
-            dirs[:] = sorted(x for x in dirs if x != "__pycache__")
-            for n in sorted(names):
-                p = os.path.join(base, n)
-                st = os.stat(p)
-                out.append(f"{os.path.relpath(p, d)}:{st.st_size}:{st.st_mtime_ns}")
+        for p, rel in _walk(d):
+            st = os.stat(p)
+            out.append(f"{rel}:{st.st_size}:{st.st_mtime_ns}")
     return out
 
 
