@@ -67,13 +67,52 @@ def _with_config(table, config_yaml: str, config_hash: str):
     return table.replace_schema_metadata(meta)
 
 
-def write_parquet(df: pd.DataFrame, path: Path, config_yaml: str, config_hash: str) -> None:
-    """`df` to `path` atomically, with the config, its hash and the package version in the
-    Parquet metadata (stbphd.config, stbphd.config_hash, stbphd.version)."""
+def to_arrow(df: pd.DataFrame | dict[str, np.ndarray], schema=None):
+    """An Arrow table of a DataFrame (its index left out) or of columns as 1-D arrays of one
+    length (arrow_array: taken without the copy a DataFrame makes, and without pandas)."""
     import pyarrow as pa
+
+    if isinstance(df, dict):
+        types = {f.name: f.type for f in schema} if schema is not None else {}
+        arrays = {k: arrow_array(v, types.get(k)) for k, v in df.items()}
+        return pa.Table.from_pydict(arrays, schema=schema)
+    return pa.Table.from_pandas(df, schema=schema, preserve_index=False)
+
+
+def arrow_array(v, type_=None):
+    """A 1-D numpy array as an Arrow array of its own type (a NaN stays a value), built from
+    its buffers: pa.array of a numpy array loads pandas (~0.2-0.4 s) to ask whether it is a
+    categorical. Numbers and flags from their bytes, text from its UTF-8; anything else
+    (None in an object column, a type to convert to) by pa.array."""
+    import numpy as np
+    import pyarrow as pa
+
+    v = np.asarray(v)
+    n = v.shape[0]
+    if v.dtype.kind in "iuf" and type_ in (None, pa.from_numpy_dtype(v.dtype)):
+        return pa.Array.from_buffers(
+            pa.from_numpy_dtype(v.dtype), n, [None, pa.py_buffer(np.ascontiguousarray(v))]
+        )
+    if v.dtype.kind == "b" and type_ in (None, pa.bool_()):
+        bits = np.packbits(v, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)])
+    if v.dtype == object and type_ in (None, pa.string()) and all(type(x) is str for x in v):
+        data = [x.encode() for x in v]
+        offsets = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum([len(b) for b in data], out=offsets[1:])
+        return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(b"".join(data)))
+    return pa.array(v, type=type_)
+
+
+def write_parquet(
+    df: pd.DataFrame | dict[str, np.ndarray], path: Path, config_yaml: str, config_hash: str
+) -> None:
+    """`df` (a DataFrame or columns: to_arrow) to `path` atomically, with the config, its
+    hash and the package version in the Parquet metadata (stbphd.config,
+    stbphd.config_hash, stbphd.version)."""
     import pyarrow.parquet as pq
 
-    table = _with_config(pa.Table.from_pandas(df, preserve_index=False), config_yaml, config_hash)
+    table = _with_config(to_arrow(df), config_yaml, config_hash)
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
@@ -99,21 +138,26 @@ def _required(schema, columns: dict):
 SAMPLE, FEW = 4096, 256
 
 
-def encodings(table) -> dict:
+def encodings(table, columns: dict | None = None) -> dict:
     """ParquetWriter's settings for a step table, chosen from its first chunk: counters,
     flags and few-valued float columns (SAMPLE, FEW) dictionary-encoded, Snappy-compressed
     and with statistics; the other float columns (the measurements and estimates, distinct
     values) plain, uncompressed and without statistics -- Snappy shrinks them by < 1 % and
     the three cost ~40 % of the writing time (docs/performance.md). A reader's row
-    selection (trial, step, t) keeps its statistics."""
+    selection (trial, step, t) keeps its statistics. columns: the table's columns as numpy
+    arrays, if the caller has them (Arrow's to_numpy loads pandas)."""
     import numpy as np
     import pyarrow as pa
+
+    def head(name):
+        if columns is not None:
+            return np.asarray(columns[name][:SAMPLE])
+        return table.column(name).slice(0, SAMPLE).to_numpy()
 
     plain = [
         f.name
         for f in table.schema
-        if pa.types.is_floating(f.type)
-        and np.unique(table.column(f.name).slice(0, SAMPLE).to_numpy()).size > FEW
+        if pa.types.is_floating(f.type) and np.unique(head(f.name)).size > FEW
     ]
     rest = [n for n in table.schema.names if n not in plain]
     return {
@@ -163,24 +207,19 @@ class ParquetChunks:
             except OSError as e:
                 raise named(e, self.path) from e
 
-    def _write(self, df: pd.DataFrame) -> None:
-        import pandas as pd
+    def _write(self, df: pd.DataFrame | dict[str, np.ndarray]) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        def arrow(schema=None):
-            if isinstance(df, pd.DataFrame):
-                return pa.Table.from_pandas(df, schema=schema, preserve_index=False)
-            return pa.Table.from_pydict(df, schema=schema)
-
         if self.writer is None:
-            table = _with_config(arrow(), *self.meta)
-            if isinstance(df, dict):
-                table = table.cast(_required(table.schema, df))
+            table = _with_config(to_arrow(df), *self.meta)
+            if isinstance(df, dict):  # (Table.cast would load pyarrow.compute: ~0.07 s)
+                table = pa.Table.from_arrays(table.columns, schema=_required(table.schema, df))
             self.schema = table.schema
-            self.writer = pq.ParquetWriter(self.tmp, self.schema, **encodings(table))
+            columns = df if isinstance(df, dict) else None
+            self.writer = pq.ParquetWriter(self.tmp, self.schema, **encodings(table, columns))
         else:
-            table = arrow(self.schema)
+            table = to_arrow(df, self.schema)
         self.writer.write_table(table)
 
     def _stop(self) -> None:

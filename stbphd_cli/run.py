@@ -206,8 +206,8 @@ def ahead(job: Job, parts: list[np.ndarray], pool) -> Iterator:
     executor; the caller shuts it down, which waits for a chunk in flight) while the caller
     scores and writes this one (the kernels release the GIL, so one chunk's Python overlaps
     the other's compiled work): two chunks in memory at most. The first chunk starts at
-    once, before the caller draws it, so that the caller's own set-up (pandas' import, the
-    Parquet file) overlaps it. A trial's numbers do not depend on the thread that runs it
+    once, before the caller draws it, so that the caller's own set-up (the Parquet file)
+    overlaps it. A trial's numbers do not depend on the thread that runs it
     (jit.on_threads), nor its time, which is the CPU time of the threads that ran it. The
     job's set-up (factorisations, bases) is done by warm_up before, so the threads share
     nothing they write. A timing run (time_runs > 1) runs its chunks one after another, on
@@ -239,7 +239,17 @@ def prepared(cfg: DictConfig) -> Job:
 def run_job(
     cfg: DictConfig, out_dir: Path, console: Console | None = None, digest: str | None = None
 ) -> pd.DataFrame:
-    """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary.
+    """Run cfg.trials trials and write both Parquet files into out_dir; returns the summary
+    (run_summary's columns as a DataFrame)."""
+    import pandas as pd
+
+    return pd.DataFrame(run_summary(cfg, out_dir, console, digest))
+
+
+def run_summary(
+    cfg: DictConfig, out_dir: Path, console: Console | None = None, digest: str | None = None
+) -> dict[str, np.ndarray]:
+    """run_job's work, its summary as columns (B,) (what `stbphd run` prints: no pandas).
     Trials run in chunks (pipeline/chunk.py) and trials.parquet is written chunk by chunk,
     so memory stays bounded for any trial count. digest: sweep.job_hash(cfg), if the caller
     has it already."""
@@ -259,15 +269,14 @@ def write_job(
     outputs: Iterable,
     console: Console | None = None,
     digest: str | None = None,
-) -> pd.DataFrame:
+) -> dict[str, np.ndarray]:
     """Score the job's chunks (run_chunk's arrays, in trial order, computed as they are
-    drawn from `outputs`) and write both Parquet files into out_dir; returns the summary."""
+    drawn from `outputs`) and write both Parquet files into out_dir; returns the summary's
+    columns (B,)."""
     console = console or Console(stderr=True)
     config_yaml, digest = OmegaConf.to_yaml(cfg, resolve=True), digest or sweep.job_hash(cfg)
     keys = job_keys(cfg, job)
     spec = job.spec
-    import pandas as pd  # here, not at the top: its import overlaps the first chunk (ahead)
-
     summaries = []
     with (
         Progress(
@@ -286,11 +295,11 @@ def write_job(
         for arrays in outputs:
             summary, per_step = results.score(arrays, spec.tau, spec.metrics, spec.grasp)
             steps.write(results.step_columns(arrays, per_step))
-            summaries.append(pd.DataFrame(results.summary_columns(keys, arrays, summary)))
+            summaries.append(results.summary_columns(keys, arrays, summary))
             bar.advance(task, arrays.size)
-        summary_df = pd.concat(summaries, ignore_index=True)
-    write_parquet(summary_df, out_dir / "summary.parquet", config_yaml, digest)
-    return summary_df
+    columns = {k: np.concatenate([s[k] for s in summaries]) for k in summaries[0]}
+    write_parquet(columns, out_dir / "summary.parquet", config_yaml, digest)
+    return columns
 
 
 @dataclass
@@ -319,7 +328,7 @@ def task(cfg: DictConfig) -> None:
     if job is None:
         return
     try:
-        finish(job, lambda: run_job(job.cfg, job.out_dir, Console(stderr=True), job.digest))
+        finish(job, lambda: run_summary(job.cfg, job.out_dir, Console(stderr=True), job.digest))
     finally:
         job.lock.release()
 
@@ -364,19 +373,19 @@ def open_task(cfg: DictConfig) -> OpenJob | None:
     return OpenJob(cfg, out_dir, overrides, multirun, digest, lock)
 
 
-def finish(job: OpenJob, compute: Callable[[], pd.DataFrame]) -> None:
-    """Run compute() (the job's trials, written: run_job or write_job) and say how it went:
+def finish(job: OpenJob, compute: Callable[[], dict[str, np.ndarray]]) -> None:
+    """Run compute() (the job's trials, written: run_summary or write_job) and say how it went:
     its status and summary table; a failure is raised or recorded (failed)."""
     try:
-        df = compute()
+        columns = compute()
     except Exception as e:
         failed(job, e)
         return
     if job.multirun:
         sweep.write_status(job.out_dir, "ran", job.overrides)
-    from stbphd_cli.report.console import summary_table  # pandas: loaded by now
+    from stbphd_cli.report.console import summary_table
 
-    Console(stderr=True).print(summary_table(df))
+    Console(stderr=True).print(summary_table(columns))
     log.info("wrote %s and %s", job.out_dir / "trials.parquet", job.out_dir / "summary.parquet")
 
 

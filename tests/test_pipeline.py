@@ -112,21 +112,30 @@ def test_times_are_each_trials_own(make_cfg, name):
     assert (a.seconds > 0).all() and np.unique(a.seconds).size > 10
 
 
-def test_a_run_does_not_import_scipy_linalg_and_blas_still_works(tmp_path):
+def test_a_run_does_not_import_scipy_linalg_or_pandas_and_blas_still_works(tmp_path):
     """jit's ensure_blas shim: a default run never imports scipy.linalg (numba's check no
     longer does, and no kernel of the run calls BLAS); a compiled function that does call
-    BLAS still gets numpy's numbers (numba's C helpers import it on that first call)."""
+    BLAS still gets numpy's numbers (numba's C helpers import it on that first call). Nor
+    does it import pandas or pyarrow.compute (io.arrow_array, report/labels.py): the run
+    writes both files and prints its table without them."""
     import subprocess
     import sys
 
     code = (
         "import sys; from stbphd_cli.cli import main; "
         f"main(['run', 'trials=3', 'progress=false', 'hydra.run.dir={tmp_path / 'r'}']); "
-        "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules)"
+        "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules, "
+        "'pandas' in sys.modules, 'pyarrow.compute' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split()[-2:] == ["False", "True"]  # numba's target loaded, scipy not
+    # numba's target loaded; scipy.linalg, pandas and pyarrow.compute not
+    assert r.stdout.split()[-4:] == ["False", "True", "False", "False"]
+    assert "ospa_pct" in r.stderr and "filter=stb_phd" in r.stderr  # the summary printed
+    assert {p.name for p in (tmp_path / "r").glob("*.parquet")} == {
+        "trials.parquet",
+        "summary.parquet",
+    }
 
     from numba import njit
 
@@ -215,6 +224,37 @@ def test_numpy_columns_are_written_required_and_keep_their_nans(tmp_path):
     back = pd.read_parquet(tmp_path / "x.parquet")
     assert np.array_equal(back["b"].to_numpy(), b, equal_nan=True)
     assert back["i"].tolist() == [0, 1, 2, 3] and back["name"].tolist() == list("wxyz")
+
+
+def test_numpy_columns_become_the_arrow_arrays_pyarrow_makes_of_them():
+    """io.arrow_array (built from the buffers, without pandas) gives what pa.array gives a
+    numpy column: numbers, NaNs as values, flags, text; an object column with None and a
+    column converted to another type go to pa.array itself."""
+    import pyarrow as pa
+
+    from stbphd_cli.io import arrow_array, to_arrow
+
+    rng = np.random.default_rng(3)
+    n = 37  # not a multiple of 8: the flags' last byte is partial
+    cols = {
+        "x": np.where(rng.random(n) < 0.3, np.nan, rng.normal(size=n)),
+        "strided": rng.normal(size=(n, 2))[:, 1],
+        "i": rng.integers(-5, 5, n),
+        "u": rng.integers(0, 5, n).astype(np.uint32),
+        "f32": rng.normal(size=n).astype(np.float32),
+        "ok": rng.random(n) < 0.5,
+        "name": np.array([f"k{j % 3}é" for j in range(n)], dtype=object),
+        "none": np.array([None, "a"] * (n // 2) + ["b"], dtype=object),
+    }
+    for k, v in cols.items():
+        got, want = arrow_array(v), pa.array(v)
+        assert got.type == want.type and got.null_count == want.null_count, k
+        assert got.to_pylist() == want.to_pylist() or k == "x", k
+    x = arrow_array(cols["x"])
+    assert x.null_count == 0 and np.array_equal(x.to_numpy(), cols["x"], equal_nan=True)
+    assert arrow_array(cols["i"], pa.float64()).type == pa.float64()
+    table = to_arrow(cols)
+    assert table.num_rows == n and table.column_names == list(cols)
 
 
 def test_measurement_columns_are_written_plain_and_the_rest_encoded(tmp_path):

@@ -1,18 +1,27 @@
 """The console tables of `stbphd run`: a job's summary (one row per metric, labelled by its
 column in summary.parquet, as docs/metrics.md names it) titled with the job's key columns,
-and at the end of a sweep one row per job (its overrides, state and main metrics)."""
+and at the end of a sweep one row per job (its overrides, state and main metrics). A job's
+table needs no pandas (report/labels.py): `stbphd run` prints it from the job's columns."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
-import pandas as pd
 from rich import box
 from rich.table import Table
 
-from stbphd_cli.report.sweeps import TITLE_KEYS, describe, with_reading
-from stbphd_cli.report.tables import fmt_spread, metric_values, missing_reason
+from stbphd_cli.report.labels import (
+    TITLE_KEYS,
+    fmt_spread,
+    job_title,
+    metric_values,
+    missing_reason,
+)
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SHOWN = (  # column of summary.parquet, what it is (docs/metrics.md)
     ("ospa_pct", "OSPA, % of cut-off c"),
@@ -33,12 +42,17 @@ JOB_METRICS = ("ospa_pct", "mean_error_cm", "track_loss")
 CAPTION = "sd over trials (each trial's filter time is its own); columns: docs/metrics.md"
 
 
-def title(df: pd.DataFrame) -> str:
-    """The job's key columns (filter, world, prediction, reading, mass, loss, source, ...)."""
+def title(df: pd.DataFrame | dict[str, np.ndarray]) -> str:
+    """The job's key columns (filter, world, prediction, reading, mass, loss, source, ...):
+    those every row shares (a frame's), or one job's (a dict of its columns: run.write_job)."""
+    if isinstance(df, dict):
+        return " · ".join(job_title(df))
+    from stbphd_cli.report.sweeps import describe, with_reading
+
     return " · ".join(describe(with_reading(df), keys=TITLE_KEYS))
 
 
-def cell(df: pd.DataFrame, column: str) -> tuple[str, int]:
+def cell(df: Mapping, column: str) -> tuple[str, int]:
     """`mean ± sd` of a column over the trials that define it, and their number; n/a and
     why (no ground truth, no grasp judged, ...) when none does."""
     v = metric_values(df, column)
@@ -50,8 +64,9 @@ def cell(df: pd.DataFrame, column: str) -> tuple[str, int]:
     return fmt_spread(float(v.mean()), float(v.std(ddof=1))), v.size
 
 
-def summary_table(df: pd.DataFrame) -> Table:
-    """One job's summary: a row per metric of SHOWN that the summary has."""
+def summary_table(df: pd.DataFrame | dict[str, np.ndarray]) -> Table:
+    """One job's summary (a frame, or the job's columns): a row per metric of SHOWN that the
+    summary has."""
     table = Table(title=title(df), caption=CAPTION)
     table.add_column("column", no_wrap=True)
     table.add_column("mean ± sd", justify="right", no_wrap=True)
@@ -81,6 +96,8 @@ def jobs_table(statuses: list[dict], sweep_dir: str = "") -> Table:
     """The end of a sweep: one row per job (statuses: `dir`, `overrides`, `state`,
     `detail`) in Hydra's order, with the overrides it does not share with every job, its
     trials and the mean of JOB_METRICS over them (n/a and why without)."""
+    import pandas as pd
+
     statuses = sorted(statuses, key=job_order)
     counts = pd.Series([s["state"] for s in statuses]).value_counts()
     shared, own = swept(statuses)

@@ -8,9 +8,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
+from stbphd_cli.report.labels import KEYS, TITLE_KEYS, blank, fmt_key, key_title  # noqa: F401
 from stbphd_cli.report.tables import (
     fmt_interval,
     interval,
@@ -20,27 +20,6 @@ from stbphd_cli.report.tables import (
     stat_columns,
 )
 
-# The key columns a setting is made of (run.job_keys; `reading` is STB-PHD's reading of
-# Algorithm 1 as one label, tables.reading_label), in the order tables and titles show them.
-KEYS = (
-    "filter",
-    "world",
-    "prediction",
-    "reading",
-    "meat",
-    "mass",
-    "loss",
-    "gamma",
-    "source",
-    "dynamics",
-    "controller",
-    "dropout",
-    "sensor",
-    "knob",
-    "tag",
-    "seed",
-)
-TITLE_KEYS = KEYS[:11]  # what a title names when it is the same for everything drawn
 NUMERIC_KEYS = ("loss", "mass", "gamma")  # keys a metric is drawn against on a numeric axis
 # A sweep table's metrics (CSV: all; Markdown: the first eight).
 SWEEP_METRICS = (
@@ -73,32 +52,14 @@ def with_reading(df: pd.DataFrame) -> pd.DataFrame:
     return df if "reading" in df or df.empty else df.assign(reading=reading_label(df))
 
 
-def blank(value) -> bool:
-    """A key without a value in this row (no reading for a filter without one, no gamma)."""
-    if isinstance(value, (float, np.floating)):
-        return not np.isfinite(value)
-    return value is None or str(value) in ("", "nan", "None")
-
-
-def fmt_key(key: str, value) -> str:
-    """A key's value as titles and legends show it (numbers with %g, mass in kg, a recording
-    by its file name)."""
-    if isinstance(value, (float, np.floating)):
-        return f"{value:g} kg" if key == "mass" else f"{value:g}"
-    if key == "source" and value != "simulator":
-        return Path(str(value)).name
-    return str(value)
-
-
 def describe(df: pd.DataFrame, keys=TITLE_KEYS, skip=()) -> list[str]:
     """`key=value` for each of `keys` that every row shares (unless blank or in `skip`)."""
-    out = []
-    for k in keys:
-        if k in skip or k not in df or df.empty or df[k].astype(str).nunique() != 1:
-            continue
-        if not blank(df[k].iloc[0]):
-            out.append(f"{k}={fmt_key(k, df[k].iloc[0])}")
-    return out
+    shared = {
+        k: df[k].iloc[0]
+        for k in keys
+        if k in df and not df.empty and df[k].astype(str).nunique() == 1
+    }
+    return key_title(shared, keys, skip)
 
 
 def varying(df: pd.DataFrame, keys=KEYS) -> list[str]:

@@ -20,6 +20,17 @@ import numpy as np
 import pandas as pd
 
 from stbphd_cli.io import read_metadata
+from stbphd_cli.report.labels import (  # noqa: F401 (named here for the report's modules)
+    GRADED,
+    NO_TRUTH,
+    STB_DEFAULTS,
+    decimals,
+    fmt_numbers,
+    fmt_spread,
+    metric_values,
+    missing_reason,
+    reading_of,
+)
 
 log = logging.getLogger("stbphd")
 PAPER_CSV = "paper_tables.csv"  # package data of stbphd_cli.data (the top-level data/ folder)
@@ -51,10 +62,6 @@ TABLE3_ROWS = [
     (f"Track ({i + 1})", f"sim_v{v}")
     for i, v in enumerate(("020", "025", "030", "035", "040", "045"))
 ]
-# Metrics that need no ground truth; those that need a judged grasp (a simulated truth).
-NO_TRUTH = ("loss_fraction", "compensated_fraction", "comp_time_s", "comp_time_per_step_us")
-NO_TRUTH += ("cog_time_s", "filter_mass_kg")
-GRADED = ("success", "tc_time_s", "peak_moment_nm", "friction_capacity_nm", "slipped")
 LEVEL = 0.95
 RESAMPLES = 4000
 SEED = 0
@@ -185,24 +192,6 @@ def interval(values: np.ndarray) -> Interval:
     return Interval(mean if n else float("nan"), lo, hi, sd, int(n))
 
 
-def decimals(width: float) -> int | None:
-    """Decimal places that show `width` with two significant digits (None: no width)."""
-    if not np.isfinite(width) or width <= 0:
-        return None
-    return max(0, 1 - int(np.floor(np.log10(width))))
-
-
-def fmt_numbers(values: list[float], width: float) -> list[str]:
-    """Numbers to the precision of an interval's width or a spread (four significant
-    digits without one; significant digits where fixed point would need > 6 places)."""
-    d = decimals(width)
-    if d is None:
-        return [f"{v:.4g}" for v in values]
-    if d > 6:
-        return [f"{v:.3g}" for v in values]
-    return [f"{v:.{d}f}" for v in values]
-
-
 def fmt_interval(iv: Interval, missing: str = "n/a") -> str:
     """`mean [lo, hi] (N=n)`; `mean (N=1, no interval)`; `missing` without values."""
     if iv.n == 0:
@@ -211,36 +200,6 @@ def fmt_interval(iv: Interval, missing: str = "n/a") -> str:
         return f"{fmt_numbers([iv.mean], float('nan'))[0]} (N=1, no interval)"
     m, lo, hi = fmt_numbers([iv.mean, iv.lo, iv.hi], iv.hi - iv.lo)
     return f"{m} [{lo}, {hi}] (N={iv.n})"
-
-
-def fmt_spread(mean: float, sd: float) -> str:
-    """`mean ± sd` to the precision of sd; `± 0` when sd is zero to rounding (identical
-    values: never `± 5.6e-20`)."""
-    if not np.isfinite(sd) or sd <= 1e-9 * max(abs(mean), 1e-300):
-        return f"{mean:.4g} ± 0"
-    m, s = fmt_numbers([mean, sd], sd)
-    return f"{m} ± {s}"
-
-
-def metric_values(df: pd.DataFrame, metric: str) -> np.ndarray:
-    """A metric's per-trial values as floats, NaN where it is undefined: the grasp outcome
-    (success, TC Time, ...) only where a grasp was judged (a simulated truth: peak moment
-    defined), so a recording's `success` is n/a, not 0."""
-    v = df[metric].to_numpy(dtype=float)
-    if metric in GRADED and "peak_moment_nm" in df:
-        v = np.where(np.isfinite(df["peak_moment_nm"].to_numpy(dtype=float)), v, np.nan)
-    return v
-
-
-def missing_reason(df: pd.DataFrame, metric: str) -> str:
-    """Why a metric has no value in these trials."""
-    if metric not in NO_TRUTH and "has_truth" in df and not df["has_truth"].any():
-        return "n/a (no ground truth)"
-    if metric in GRADED and not np.isfinite(df.get("peak_moment_nm", pd.Series([]))).any():
-        return "n/a (no grasp judged: a recording)"
-    if metric == "tc_time_s":
-        return "n/a (no successful grasp)"
-    return "n/a (undefined in every trial)"
 
 
 def paper_table() -> pd.DataFrame:
@@ -381,29 +340,6 @@ def table4(df: pd.DataFrame):
                 (f"world={world}, {name_}", *tracking_and_grasping(rows, paper_values("table4")))
             )
     return with_setting(frames)
-
-
-STB_DEFAULTS = {
-    "prediction": "force",
-    "reference": "dead_reckoning",
-    "reference_init": "prior",
-    "compensation": "pseudo_measurement",
-    "reweight": "False",
-    "reference_anchor": "grasp",
-    "reanchor_s": "0.0",
-}
-
-
-def reading_of(row) -> str:
-    """STB-PHD's reading as a label: `default`, or the options that differ joined by +."""
-    if getattr(row, "filter", "") != "stb_phd":
-        return ""
-    diff = [
-        f"{k}={getattr(row, k)}"
-        for k, v in STB_DEFAULTS.items()
-        if k in row._fields and str(getattr(row, k)) not in (v, "", "nan", "None")
-    ]
-    return "+".join(diff) or "default"
 
 
 def reading_label(df: pd.DataFrame) -> pd.Series:
