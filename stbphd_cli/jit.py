@@ -101,6 +101,35 @@ import numba.np.linalg as _nplinalg  # noqa: E402
 if callable(getattr(_nplinalg, "ensure_blas", None)):
     _nplinalg.ensure_blas = _blas_without_scipy_linalg
 
+
+def _load_own_kernel(self, sig, target_context):
+    """numba's Cache.load_overload for this package's kernels, without the refresh of the
+    CPU target's registries it starts with. The refresh imports and installs every typing
+    and lowering registry numba has (~0.2 s of a run's start, measured), which only a
+    compilation needs (numba's compiler refreshes both contexts itself when it starts); a
+    cached kernel needs at run time the symbols of numba's runtime (NRT: rtsys.initialize,
+    what the refresh does first), of its C helpers and of libm, which the target installs
+    when it is made. Every kernel of this package is loaded this way in the tests' fresh
+    processes. Any other function (a user's plugin, whose kernel might use typed containers
+    or string hashing, whose symbols a registry adds) loads as numba loads it."""
+    module = getattr(self._py_func, "__module__", "") or ""
+    if not module.startswith("stbphd_cli."):
+        return _numba_load_overload(self, sig, target_context)
+    _rtsys.initialize(target_context)
+    with self._guard_against_spurious_io_errors():
+        return self._load_overload(sig, target_context)
+
+
+import numba.core.caching as _caching  # noqa: E402
+from numba.core.runtime import rtsys as _rtsys  # noqa: E402
+
+_numba_load_overload = getattr(_caching.Cache, "load_overload", None)
+if all(
+    callable(getattr(_caching.Cache, name, None))
+    for name in ("load_overload", "_load_overload", "_guard_against_spurious_io_errors")
+):
+    _caching.Cache.load_overload = _load_own_kernel
+
 # the thread's CPU clock, as time.thread_time reads it (clock_gettime; None where the platform
 # has no such clock: a kernel's time is then NaN, not a made-up number)
 THREAD_CLOCK = getattr(time, "CLOCK_THREAD_CPUTIME_ID", None)

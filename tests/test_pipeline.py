@@ -121,16 +121,22 @@ def test_a_run_does_not_import_scipy_linalg_or_pandas_and_blas_still_works(tmp_p
     import subprocess
     import sys
 
+    from stbphd_cli.cli import main
+
+    # compiled here first (an empty cache): the fresh process below loads every kernel
+    assert main(["run", "trials=3", "progress=false", f"hydra.run.dir={tmp_path / 'w'}"]) == 0
     code = (
         "import sys; from stbphd_cli.cli import main; "
         f"main(['run', 'trials=3', 'progress=false', 'hydra.run.dir={tmp_path / 'r'}']); "
         "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules, "
-        "'pandas' in sys.modules, 'pyarrow.compute' in sys.modules)"
+        "'pandas' in sys.modules, 'pyarrow.compute' in sys.modules, "
+        "'numba.typed.typeddict' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    # numba's target loaded; scipy.linalg, pandas and pyarrow.compute not
-    assert r.stdout.split()[-4:] == ["False", "True", "False", "False"]
+    # numba's target loaded; scipy.linalg, pandas, pyarrow.compute not, nor the registries
+    # a compilation needs (jit._load_own_kernel: the kernels came from the cache)
+    assert r.stdout.split()[-5:] == ["False", "True", "False", "False", "False"]
     assert "ospa_pct" in r.stderr and "filter=stb_phd" in r.stderr  # the summary printed
     assert {p.name for p in (tmp_path / "r").glob("*.parquet")} == {
         "trials.parquet",
@@ -149,6 +155,35 @@ def test_a_run_does_not_import_scipy_linalg_or_pandas_and_blas_still_works(tmp_p
     a, b = rng.normal(size=(4, 5)), rng.normal(size=(5, 3))
     d, m = blas(a[0], b[:, 0].copy())
     assert np.isclose(d, a[0] @ b[:, 0]) and np.allclose(blas(a, b)[1], a @ b)
+
+
+def test_only_the_packages_kernels_load_without_numbas_registries(monkeypatch):
+    """jit._load_own_kernel: a function of another module (a user's plugin) is loaded by
+    numba's own load_overload, registries refreshed; the package's by its cache alone."""
+    import contextlib
+    import types
+
+    import stbphd_cli.jit as jit
+
+    calls = []
+    monkeypatch.setattr(jit, "_numba_load_overload", lambda *a: calls.append("numba") or "cres")
+
+    class Cache:
+        _guard_against_spurious_io_errors = contextlib.nullcontext
+
+        def __init__(self, module):
+            self._py_func = types.SimpleNamespace(__module__=module)
+
+        def _load_overload(self, sig, ctx):
+            calls.append("own")
+            return "own cres"
+
+    from numba.core.registry import cpu_target
+
+    ctx = cpu_target.target_context
+    assert jit._load_own_kernel(Cache("my_plugin.kernels"), (), ctx) == "cres"
+    assert jit._load_own_kernel(Cache("stbphd_cli.draws"), (), ctx) == "own cres"
+    assert calls == ["numba", "own"]
 
 
 def test_the_kernels_clock_is_the_threads_cpu_time():
