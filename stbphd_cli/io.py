@@ -4,6 +4,7 @@ key-value metadata."""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -53,6 +54,24 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
+def temp_sink(tmp: str):
+    """An Arrow output stream onto the (empty) temporary file `tmp`, appending rather than
+    truncating: ext4 (auto_da_alloc) writes out a file that was truncated when it is closed,
+    and waits for it -- 0.13 s at the end of `stbphd run trials=10000` for its 144 MB,
+    which the kernel otherwise writes out in the background (docs/performance.md)."""
+    import pyarrow as pa
+
+    return pa.OSFile(tmp, "ab")
+
+
+def write_table(table, tmp: str) -> None:
+    """pq.write_table of `table` into the temporary file `tmp` (temp_sink)."""
+    import pyarrow.parquet as pq
+
+    with temp_sink(tmp) as sink:
+        pq.write_table(table, sink)
+
+
 def _with_config(table, config_yaml: str, config_hash: str):
     meta = dict(table.schema.metadata or {})
     meta.update(
@@ -96,11 +115,19 @@ def arrow_array(v, type_=None):
     if v.dtype.kind == "b" and type_ in (None, pa.bool_()):
         bits = np.packbits(v, bitorder="little")
         return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)])
-    if v.dtype == object and type_ in (None, pa.string()) and all(type(x) is str for x in v):
-        data = [x.encode() for x in v]
-        offsets = np.zeros(n + 1, dtype=np.int32)
-        np.cumsum([len(b) for b in data], out=offsets[1:])
-        return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(b"".join(data)))
+    if v.dtype == object and type_ in (None, pa.string()) and n:
+        if type(v[0]) is str and (v == v[0]).all():  # one text throughout (a key column)
+            one = v[0].encode()
+            data, lengths = one * n, np.full(n, len(one))
+        elif all(type(x) is str for x in v):
+            parts = [x.encode() for x in v]
+            data, lengths = b"".join(parts), np.array([len(b) for b in parts])
+        else:
+            return pa.array(v, type=type_)
+        if len(data) < 2**31:  # a string array's offsets are 32-bit
+            offsets = np.zeros(n + 1, dtype=np.int32)
+            np.cumsum(lengths, out=offsets[1:])
+            return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(data))
     return pa.array(v, type=type_)
 
 
@@ -110,10 +137,8 @@ def write_parquet(
     """`df` (a DataFrame or columns: to_arrow) to `path` atomically, with the config, its
     hash and the package version in the Parquet metadata (stbphd.config,
     stbphd.config_hash, stbphd.version)."""
-    import pyarrow.parquet as pq
-
     table = _with_config(to_arrow(df), config_yaml, config_hash)
-    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+    atomic_write(path, lambda tmp: write_table(table, tmp))
 
 
 def _required(schema, columns: dict):
@@ -217,7 +242,8 @@ class ParquetChunks:
                 table = pa.Table.from_arrays(table.columns, schema=_required(table.schema, df))
             self.schema = table.schema
             columns = df if isinstance(df, dict) else None
-            self.writer = pq.ParquetWriter(self.tmp, self.schema, **encodings(table, columns))
+            self.sink = temp_sink(self.tmp)
+            self.writer = pq.ParquetWriter(self.sink, self.schema, **encodings(table, columns))
         else:
             table = to_arrow(df, self.schema)
         self.writer.write_table(table)
@@ -233,6 +259,7 @@ class ParquetChunks:
             raise ValueError(f"{self.path}: no rows written")
         try:
             self.writer.close()
+            self.sink.close()
             os.chmod(self.tmp, 0o666 & ~UMASK)
             os.replace(self.tmp, self.path)
         except OSError as e:
@@ -251,6 +278,9 @@ class ParquetChunks:
         except OSError:
             pass
         finally:
+            if self.writer is not None:
+                with contextlib.suppress(OSError):
+                    self.sink.close()
             Path(self.tmp).unlink(missing_ok=True)
 
     def __enter__(self) -> "ParquetChunks":

@@ -279,6 +279,7 @@ def test_numpy_columns_become_the_arrow_arrays_pyarrow_makes_of_them():
         "f32": rng.normal(size=n).astype(np.float32),
         "ok": rng.random(n) < 0.5,
         "name": np.array([f"k{j % 3}é" for j in range(n)], dtype=object),
+        "key": np.array(["stb_phd"] * n, dtype=object),  # one text throughout
         "none": np.array([None, "a"] * (n // 2) + ["b"], dtype=object),
     }
     for k, v in cols.items():
