@@ -13,9 +13,9 @@ from scipy import stats
 from test_cli import stbphd
 
 from stbphd_cli.io import write_parquet
+from stbphd_cli.report.labels import fmt_spread
 from stbphd_cli.report.tables import (
     fmt_interval,
-    fmt_spread,
     interval,
     mean_band,
     paper_values,

@@ -52,7 +52,7 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
 
     from stbphd_cli.report import figures
-    from stbphd_cli.report.sweeps import KEYS
+    from stbphd_cli.report.labels import KEYS
     from stbphd_cli.report.write import load
 
     try:

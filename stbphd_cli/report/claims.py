@@ -18,7 +18,8 @@ import pandas as pd
 
 from stbphd_cli.report import stats
 from stbphd_cli.report.design import ClaimSpec, Design
-from stbphd_cli.report.tables import STB_DEFAULTS, TABLE4_ROWS, paper_table, reading_of
+from stbphd_cli.report.labels import STB_DEFAULTS, reading_of
+from stbphd_cli.report.tables import TABLE4_ROWS, paper_table
 
 CSV_COLUMNS = ["claim", "setting", "verdict", "estimand", "effect", "ci_low", "ci_high", "p", "n"]
 CSV_COLUMNS += ["sesoi", "level", "m", "family", "direction", "paper", "track_loss_effect"]

@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from stbphd_cli.io import atomic_write  # noqa: E402
+from stbphd_cli.report.labels import metric_values  # noqa: E402
 from stbphd_cli.report.sweeps import (  # noqa: E402
     NUMERIC_KEYS,
     describe,
@@ -34,7 +35,7 @@ from stbphd_cli.report.sweeps import (  # noqa: E402
     varying,
     with_reading,
 )
-from stbphd_cli.report.tables import interval, mean_band, metric_values  # noqa: E402
+from stbphd_cli.report.tables import interval, mean_band  # noqa: E402
 from stbphd_cli.units import to_cm  # noqa: E402
 
 logging.getLogger("fontTools").setLevel(logging.WARNING)  # its font subsetting (PDF) is chatty

@@ -10,15 +10,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from stbphd_cli.report.labels import KEYS, TITLE_KEYS, blank, fmt_key, key_title  # noqa: F401
-from stbphd_cli.report.tables import (
-    fmt_interval,
-    interval,
+from stbphd_cli.report.labels import (
+    KEYS,
+    TITLE_KEYS,
+    blank,
+    fmt_key,
+    key_title,
     metric_values,
     missing_reason,
-    reading_label,
-    stat_columns,
 )
+from stbphd_cli.report.tables import fmt_interval, interval, reading_label, stat_columns
 
 NUMERIC_KEYS = ("loss", "mass", "gamma")  # keys a metric is drawn against on a numeric axis
 # A sweep table's metrics (CSV: all; Markdown: the first eight).

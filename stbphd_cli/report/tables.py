@@ -20,13 +20,9 @@ import numpy as np
 import pandas as pd
 
 from stbphd_cli.io import read_metadata
-from stbphd_cli.report.labels import (  # noqa: F401 (named here for the report's modules)
-    GRADED,
-    NO_TRUTH,
+from stbphd_cli.report.labels import (
     STB_DEFAULTS,
-    decimals,
     fmt_numbers,
-    fmt_spread,
     metric_values,
     missing_reason,
     reading_of,
