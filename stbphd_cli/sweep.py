@@ -63,11 +63,25 @@ def write_status(out_dir: Path, state: str, overrides: list[str], detail: str = 
     )
 
 
+# status files read in this process: path -> ((inode, size, mtime), content). A status is
+# replaced, never edited (atomic_write_text), so an unchanged stamp is an unchanged file:
+# each job's progress line reads only what changed since the last job's (not every file
+# of the sweep again: ~10 ms a job at 300 jobs).
+_READ: dict[str, tuple[tuple[int, int, int], dict]] = {}
+
+
 def read_statuses(sweep_dir: Path) -> list[dict]:
+    """The status of every job of the sweep directory that has one, in directory order."""
     out = []
     for p in sorted(sweep_dir.glob(f"*/{STATUS}")):
+        key = str(p)
         try:
-            out.append(json.loads(p.read_text()) | {"dir": str(p.parent)})
+            st = p.stat()
+            stamp = (st.st_ino, st.st_size, st.st_mtime_ns)
+            hit = _READ.get(key)
+            if hit is None or hit[0] != stamp:
+                hit = _READ[key] = (stamp, json.loads(p.read_text()))
+            out.append(hit[1] | {"dir": str(p.parent)})
         except (OSError, json.JSONDecodeError):
             continue
     return out

@@ -22,6 +22,7 @@ def hydra(tmp_path, monkeypatch):
     """A Hydra instance as run_once has it, the cache in tmp_path."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.delenv(composition.CACHE_ENV, raising=False)
+    monkeypatch.setattr(composition, "_BASES", {})  # this process's compositions: none yet
     (tmp_path / "cache").mkdir(mode=0o700)
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3", job_name="run"):
         yield GlobalHydra.instance().hydra
@@ -135,6 +136,7 @@ def test_a_broken_entry_is_composed_again(hydra, tmp_path):
     composed(hydra, overrides)
     (entry,) = entries(tmp_path)
     entry.write_bytes(b"not a pickle")
+    composition._BASES.clear()  # a later process, which reads the entry
     assert OmegaConf.to_yaml(composed(hydra, overrides)) == hydras_own(hydra, overrides)
     assert entry.read_bytes() != b"not a pickle"  # written again
 
@@ -153,3 +155,77 @@ def test_entries_are_bounded(hydra, tmp_path, monkeypatch):
     for n in range(1, 8):
         composed(hydra, [f"trials={n}"])
     assert len(entries(tmp_path)) <= 4
+
+
+def test_a_sweeps_jobs_composed_by_their_groups_are_hydras_own(hydra, tmp_path):
+    """sweep_config (a sweep job's composition from its config groups' once-composed
+    config, its values set after) gives Hydra's load_sweep_config of the same job, hydra
+    node and all; jobs that differ only in values compose their groups once."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    loader = hydra.config_loader
+    line = ["experiment=mismatch", "gamma=0,1", "trials=3", "hydra.sweep.dir=/tmp/sw/x"]
+    master = hydra.compose_config(
+        "config", [*line, "hydra.mode=MULTIRUN"], run_mode=RunMode.MULTIRUN
+    )
+    assert OverridesParser.create().parse_overrides(line)[1].is_sweep_override()
+
+    def hydras(job):  # ConfigLoaderImpl.load_sweep_config (hydra-core 1.3), unpatched
+        cfg = loader.load_configuration(
+            config_name="config",
+            overrides=[*master.hydra.overrides.hydra, *job],
+            run_mode=RunMode.RUN,
+        )
+        OmegaConf.copy_cache(from_config=master, to_config=cfg)
+        return cfg
+
+    jobs = [
+        ["experiment=mismatch", "trials=3", f"mismatch={m}", f"reading={r}", f"gamma={g}"]
+        for m in ("none", "ft_bias_0.5", "pair_mass_error_0.01__ft_bias_0.5")
+        for r in ("default", "paper")
+        for g in (0, 0.7, 1)
+    ] + [["experiment=table4", "filter=lmb", "world=paper", "trials=2", "hydra.job.name=x"]]
+    want = [OmegaConf.to_yaml(hydras(j)) for j in jobs]
+    calls = []
+    compose = loader.load_configuration
+
+    def counted(*a, **k):
+        calls.append(k["overrides"])
+        return compose(*a, **k)
+
+    loader.load_configuration = counted
+    try:
+        for j, w in zip(jobs, want, strict=True):
+            got = composition.sweep_config(loader, master, j)
+            OmegaConf.copy_cache(from_config=master, to_config=got)
+            assert OmegaConf.to_yaml(got) == w
+            assert OmegaConf.is_struct(got) and not OmegaConf.is_readonly(got.hydra)
+    finally:
+        loader.load_configuration = compose
+    assert len(calls) == 3 * 2 + 1  # once per choice of groups, not per gamma
+    assert all(not any(o.startswith("gamma=") for o in c) for c in calls)
+    assert len(entries(tmp_path)) == 7  # and kept for the next sweep
+
+
+@pytest.mark.parametrize("hydra_node", [False, True])
+def test_the_preflights_compositions_are_hydras_compose(hydra, hydra_node):
+    """compose_job (the preflight's, by config groups) gives hydra.compose of the same job,
+    with or without the hydra node; and its groups' composition is the one the sweep's
+    jobs of those groups then reuse."""
+    from hydra import compose
+
+    jobs = [
+        ["experiment=mismatch", "mismatch=ft_bias_0.5", "reading=paper", "gamma=1",
+         "hydra.sweep.dir=/tmp/sw/y", "trials=3"],
+        ["experiment=mismatch", "mismatch=ft_bias_0.5", "reading=paper", "gamma=0"],
+        ["filter=lmb", "sensor.p_detect=0.9"],
+        [],
+    ]  # fmt: skip
+    for job in jobs:
+        want = compose("config", overrides=job, return_hydra_config=hydra_node)
+        got = composition.compose_job(job, return_hydra_config=hydra_node)
+        assert OmegaConf.to_yaml(got) == OmegaConf.to_yaml(want)
+        assert ("hydra" in got) == hydra_node
+    groups = {k[3] for k in composition._BASES}
+    assert ("experiment=mismatch", "mismatch=ft_bias_0.5", "reading=paper") in groups
+    assert len(composition._BASES) == 3

@@ -253,3 +253,25 @@ def test_parsing_each_yaml_once_composes_the_same_configs(tmp_path, monkeypatch)
     bad.write_text("a: [1, 2\n")
     with pytest.raises(yaml.YAMLError, match="bad.yaml"):
         OmegaConf.load(bad)
+
+
+def test_statuses_are_read_again_only_when_replaced(tmp_path, monkeypatch):
+    """sweep.read_statuses keeps what it read: a job's status replaced by another is seen
+    at once, an unchanged one is not parsed again."""
+    import json
+
+    from stbphd_cli import sweep
+
+    for i in range(3):
+        (tmp_path / str(i)).mkdir()
+        sweep.write_status(tmp_path / str(i), "ran", [f"x={i}"])
+    assert [s["state"] for s in sweep.read_statuses(tmp_path)] == ["ran"] * 3
+    parsed = []
+    loads = json.loads
+    monkeypatch.setattr(json, "loads", lambda t: parsed.append(t) or loads(t))
+    sweep.write_status(tmp_path / "1", "failed", ["x=1"], "boom")
+    got = sweep.read_statuses(tmp_path)
+    assert [s["state"] for s in got] == ["ran", "failed", "ran"]
+    assert got[1]["detail"] == "boom" and got[1]["dir"] == str(tmp_path / "1")
+    assert len(parsed) == 1  # only the replaced file
+    assert sweep.counts(sweep.read_statuses(tmp_path)) == {"ran": 2, "skipped": 0, "failed": 1}

@@ -1,10 +1,10 @@
 """Hydra's composition of `stbphd run`'s configs, made cheaper without changing its result.
 
-A single run composes its config once (commands/run.py: run_once); composing it takes
-~0.19 s of the ~2 s a run spends before its first trial (docs/performance.md), always with
-the same result for the same inputs. So `composed` keeps compositions in the private cache:
-the first run of a choice of config groups composes it with Hydra and pickles it, a later
-run with the same inputs loads it (~4 ms) and sets its values into it as Hydra does (tested
+A single run composes its config once (commands/run.py: run_once), a sweep each of its jobs;
+composing one takes ~0.2 s, always with the same result for the same inputs. So
+`by_groups` keeps compositions in the private cache and in the process: the first run (or
+job) of a choice of config groups composes it with Hydra and pickles it, a later one with
+the same inputs loads it (~2-4 ms) and sets its values into it as Hydra does (tested
 against Hydra's composition). The inputs, all in the key:
 
 - the bytes of every file of the config directory and of the package's sources (the
@@ -18,10 +18,12 @@ A composition is unresolved (`${now:...}`, `${oc.env:...}` are resolved by the r
 before). The entries live in NUMBA_CACHE_DIR/compose: a directory checked to be private
 like numba's own pickles there (stbphd_cli/__init__.py: unsafe_cache_dir); one that cannot
 be read or written is skipped, an entry that does not load is composed again.
-STBPHD_COMPOSE_CACHE=0 turns the cache off.
+STBPHD_COMPOSE_CACHE=0 turns the cache off (on disk and in the process).
 
 For a sweep, Hydra composes every job, each from the same YAML files; the three patches
-below (installed for -m by commands/run.py) share that work across the jobs of a process.
+below (installed for -m by commands/run.py) share that work across the jobs of a process:
+a job's composition by its config groups (compose_each_job_once), and, for what is still
+composed, each YAML file parsed once and the config repository copied shallowly.
 """
 
 from __future__ import annotations
@@ -39,42 +41,68 @@ KEEP = 256  # entries kept; past that, the older half is removed
 def composed(hydra, overrides: list[str]):
     """The run's config: Hydra.compose_config("config", overrides + hydra.mode=RUN) for a
     single run, with its logging configured, as run_once composed it -- from the cache when
-    its config groups were composed before. The key holds the overrides that choose config
-    groups (and any Hydra cannot take as a plain value); the values (`trials=10000`,
-    `hydra.run.dir=...`, `sensor.p_detect=0.9`) are applied to the cached composition as
-    Hydra applies them (with_values), so that runs differing only in values share one
-    entry. Anything unusual -- verbose logging, hydra.job.env_copy, a value Hydra would
-    refuse -- is composed by Hydra itself, whose message a refusal then is."""
+    its config groups were composed before (by_groups). Anything unusual -- verbose
+    logging, hydra.job.env_copy, a value Hydra would refuse -- is composed by Hydra itself,
+    whose message a refusal then is."""
     from hydra.core.utils import configure_log
     from hydra.types import RunMode
+
+    def compose(groups):
+        return hydra.compose_config("config", groups, RunMode.RUN)
+
+    line = [*overrides, "hydra.mode=RUN"]  # as hydra.main adds it
+    cfg = by_groups(hydra.config_loader.repository, line, compose, "config")
+    if cfg is None or cfg.hydra.verbose:
+        return hydra.compose_config(
+            "config", line, run_mode=RunMode.RUN, with_log_configuration=True
+        )
+    configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)  # as with_log_configuration
+    return cfg
+
+
+# The compositions of this process by (config name, working directory, config directory, group
+# overrides), pickled, so that each use gets its own copy (~2 ms to load against ~0.2 s to
+# compose). The files they come from do not change while a run or a sweep goes on.
+_BASES: dict = {}
+
+
+def by_groups(repository, overrides: list[str], compose, name: str):
+    """compose(overrides) (Hydra's composition of the config `name` in RUN mode,
+    `repository` its config repository), composed once per process and kept in the cache
+    for each choice of config groups: a single run, a sweep's jobs and the preflight's
+    share them. The key holds the overrides that choose config groups (and any Hydra cannot
+    take as a plain value), `name` and the inputs of inputs_digest; the values (`trials=10000`,
+    `hydra.run.dir=...`, `gamma=0.7`) are applied to the composition of the groups as
+    Hydra applies them (with_values), so that runs or jobs differing only in values share
+    one entry. None when Hydra should compose it itself: an override it refuses, a value it
+    would refuse, hydra.job.env_copy (read from the environment at each composition)."""
     from omegaconf import OmegaConf
 
-    parsed = _parsed(overrides)
-    path = cfg = None
-    if parsed is not None:
-        is_value = [_is_value(hydra, o) for o in parsed[:-1]]
-        values = [o for o, v in zip(parsed[:-1], is_value, strict=True) if v]
-        groups = [o.input_line for o, v in zip(parsed[:-1], is_value, strict=True) if not v]
-        path = _entry(groups)
-    if path is not None:
-        base, fresh = _load(path), False
-        if base is None:
-            base = hydra.compose_config("config", [*groups, "hydra.mode=RUN"], RunMode.RUN)
-            fresh = True
+    parsed = None if os.environ.get(CACHE_ENV, "1") == "0" else _parsed(overrides)
+    if parsed is None:
+        return None
+    is_value = [_is_value(repository, o) for o in parsed]
+    values = [o for o, v in zip(parsed, is_value, strict=True) if v]
+    groups = [o.input_line for o, v in zip(parsed, is_value, strict=True) if not v]
+    from stbphd_cli.resources import config_dir
+
+    key = (name, os.getcwd(), config_dir(), tuple(groups))
+    blob = _BASES.get(key)
+    if blob is None:
+        path = _entry([f"\0{name}", *groups])
+        base = None if path is None else _load(path)
+        fresh = base is None
+        if fresh:
+            base = compose(groups)
         # resolutions cached in a composition (`${now:...}`, `${stbphd.unique:}` of the run
         # directory) belong to the run that made it: neither kept nor reused
         OmegaConf.clear_cache(base)
-        if fresh:
+        if fresh and path is not None:
             _save(path, base)
-        cfg = with_values(base, values, parsed)
-    if cfg is None or cfg.hydra.verbose or cfg.hydra.job.env_copy:
-        return hydra.compose_config(
-            "config",
-            [*overrides, "hydra.mode=RUN"],  # as hydra.main adds it
-            run_mode=RunMode.RUN,
-            with_log_configuration=True,
-        )
-    configure_log(cfg.hydra.hydra_logging, cfg.hydra.verbose)  # as with_log_configuration
+        blob = _BASES[key] = pickle.dumps(base, protocol=pickle.HIGHEST_PROTOCOL)
+    cfg = with_values(pickle.loads(blob), values, parsed)
+    if cfg is None or cfg.hydra.job.env_copy:
+        return None
     return cfg
 
 
@@ -84,22 +112,21 @@ HYDRA_OWN = (
     "hydra.overrides",
     "hydra.job.override_dirname",
     "hydra.job.config_name",
-    "hydra.mode",
 )
 
 
 def _parsed(overrides: list[str]):
     """The overrides parsed by Hydra's own parser (None if it refuses them: Hydra's
-    composition then says why), hydra.mode=RUN last as run_once gives it."""
+    composition then says why)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     try:
-        return OverridesParser.create().parse_overrides([*overrides, "hydra.mode=RUN"])
+        return OverridesParser.create().parse_overrides(list(overrides))
     except Exception:  # noqa: BLE001 -- Hydra's composition gives the message
         return None
 
 
-def _is_value(hydra, o) -> bool:
+def _is_value(repository, o) -> bool:
     """Whether Hydra takes override `o` as a value set into the composed config (not a
     config group choice: defaults_list.Overrides' rule), and one this cache may set."""
     key = o.key_or_group
@@ -107,7 +134,7 @@ def _is_value(hydra, o) -> bool:
         return False
     if key.startswith(HYDRA_OWN) or "/" in key:
         return False
-    return not hydra.config_loader.repository.group_exists(key)
+    return not repository.group_exists(key)
 
 
 def with_values(cfg, values, parsed):
@@ -241,12 +268,14 @@ def _save(path: Path, cfg) -> None:
 
 
 def compose_each_job_once() -> None:
-    """Hydra's sweeper composes every job to check the batch (Sweeper.validate_batch_is_legal)
-    and the basic launcher composes it again to run it, ~0.15 s each: keep the first
-    composition of a (master config, overrides) pair and hand it to the second call, with
-    the master's resolver cache as Hydra copies it. The same config either way (a
-    composition is a function of its overrides); not a copy, since the check discards its
-    result unread; the second use frees it."""
+    """Hydra composes every job of a sweep from scratch, twice (~0.2 s each): the sweeper to
+    check the batch (Sweeper.validate_batch_is_legal), the launcher to run it. Here a job's
+    config groups are composed once per process (by_groups: `experiment=mismatch
+    mismatch=ft_bias_0.5 reading=paper` once for its three gamma values), and the first
+    composition of a (master config, overrides) pair is handed to the second call, with
+    the master's resolver cache as Hydra copies it: the same config either way (a
+    composition is a function of its overrides; tested against Hydra's load_sweep_config);
+    not a copy, since the check discards its result unread; the second use frees it."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from omegaconf import OmegaConf
 
@@ -259,14 +288,53 @@ def compose_each_job_once() -> None:
         key = (id(master_config), tuple(sweep_overrides))
         cfg = kept.pop(key, None)
         if cfg is None:
-            cfg = original(self, master_config, sweep_overrides)
+            cfg = sweep_config(self, master_config, sweep_overrides)
+            if cfg is None:  # Hydra's own composition (and message)
+                return original(self, master_config, sweep_overrides)
             kept[key] = cfg
-            return cfg
         OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg
 
     load_sweep_config.shared = True
     ConfigLoaderImpl.load_sweep_config = load_sweep_config
+
+
+def compose_job(overrides: list[str], return_hydra_config: bool = False):
+    """hydra.compose("config", overrides, return_hydra_config): a job's config as the
+    preflight composes it, by config groups (by_groups): what the sweep's jobs reuse."""
+    from hydra import compose
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+    from omegaconf import open_dict
+
+    hydra = GlobalHydra.instance().hydra
+
+    def groups_composed(groups):
+        return hydra.compose_config("config", groups, RunMode.RUN, from_shell=False)
+
+    cfg = by_groups(hydra.config_loader.repository, overrides, groups_composed, "config")
+    if cfg is None:
+        return compose("config", overrides=overrides, return_hydra_config=return_hydra_config)
+    if not return_hydra_config:
+        with open_dict(cfg):
+            del cfg["hydra"]
+    return cfg
+
+
+def sweep_config(loader, master_config, sweep_overrides: list[str]):
+    """ConfigLoaderImpl.load_sweep_config's composition (the master's hydra overrides, then
+    the job's, in RUN mode) by config groups (by_groups), before the master's resolver
+    cache is copied into it; None where Hydra should compose it."""
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    name = master_config.hydra.job.config_name
+    overrides = [*OmegaConf.to_container(master_config.hydra.overrides.hydra), *sweep_overrides]
+
+    def compose(groups):
+        return loader.load_configuration(config_name=name, overrides=groups, run_mode=RunMode.RUN)
+
+    return by_groups(loader.repository, overrides, compose, name)
 
 
 def copy_sources_shallowly() -> None:

@@ -62,16 +62,17 @@ def _one_line(e: BaseException) -> str:
 def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     """The override lists of every job Hydra would launch (the basic sweeper's expansion of
     hydra.sweeper.params and the command-line sweeps, in the same order)."""
-    from hydra import compose
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from stbphd_cli.commands.composition import compose_job
 
     parser = OverridesParser.create()
     parsed = parser.parse_overrides(overrides)
     if not multirun:
         return [overrides]
     fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
-    base = compose("config", overrides=fixed, return_hydra_config=True)
+    base = compose_job(fixed, return_hydra_config=True)
     params = base.hydra.sweeper.get("params") or {}
     lines = [f"{k}={v}" for k, v in params.items()] + list(overrides)
     return BasicSweeper.split_arguments(parser.parse_overrides(lines), None)[0]
@@ -127,16 +128,16 @@ def sweep_dir_problem(hydra_cfg, jobs: list[list[str]]) -> str | None:
     """A sweep directory that cannot be one, or that holds another sweep's jobs (unless
     force=true: every job is composed then, to know its config hash); and a composed
     config that names code (guard.composed)."""
-    from hydra import compose
     from omegaconf import OmegaConf
 
     from stbphd_cli import guard, rundir
+    from stbphd_cli.commands.composition import compose_job
 
     d = hydra_cfg.hydra.sweep.dir
     problem = guard.composed(hydra_cfg) or rundir.unusable("hydra.sweep.dir", d)
     if problem or hydra_cfg.force or not rundir.has_outputs(d):
         return problem
-    cfgs = [compose("config", overrides=job) for job in jobs]
+    cfgs = [compose_job(job) for job in jobs]
     if any(c.force for c in cfgs):
         return None
     subdir = OmegaConf.to_container(hydra_cfg.hydra.sweep, resolve=False).get("subdir")
@@ -179,10 +180,11 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
     """Compose and validate every value a sweep takes (`covering`), estimate its cost
     (preflight.py) and check its directory; the first problem as one line, or None. Sets
     STBPHD_SWEEP_TOTAL (the job count) for the jobs' progress lines."""
-    from hydra import compose, initialize_config_dir
+    from hydra import initialize_config_dir
     from hydra.errors import HydraException, MissingConfigException
     from omegaconf.errors import OmegaConfBaseException
 
+    from stbphd_cli.commands.composition import compose_job
     from stbphd_cli.config import validate
 
     problem = refused_overrides(overrides)
@@ -195,7 +197,7 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
             cfgs = []
             for job in covering(jobs):
                 try:
-                    cfg = compose("config", overrides=job)
+                    cfg = compose_job(job)
                     errors = validate(cfg)
                 except MissingConfigException as e:
                     return _missing(e)
@@ -206,7 +208,7 @@ def preflight(overrides: list[str], multirun: bool) -> str | None:
                 if problem:
                     return problem + where
                 cfgs.append(cfg)
-            hydra_cfg = compose("config", overrides=jobs[0], return_hydra_config=True)
+            hydra_cfg = compose_job(jobs[0], return_hydra_config=True)
             return job_costs(cfgs, len(jobs)) or sweep_dir_problem(hydra_cfg, jobs)
     except MissingConfigException as e:
         return _missing(e)
