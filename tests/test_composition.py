@@ -1,6 +1,7 @@
-"""commands/composition.py: a single run's composition kept in the cache is Hydra's own
-composition (the whole config, the hydra node included), its key changes with every input
-it lists, and a broken or missing cache only means composing again."""
+"""commands/composition.py: a composition kept in the cache -- a single run's, a sweep's
+job's, the preflight's -- is Hydra's own composition (the whole config, the hydra node
+included), its key changes with every input it lists, and a broken or missing cache only
+means composing again."""
 
 from __future__ import annotations
 
