@@ -230,3 +230,26 @@ def test_the_preflights_compositions_are_hydras_compose(hydra, hydra_node):
     groups = {k[3] for k in composition._BASES}
     assert ("experiment=mismatch", "mismatch=ft_bias_0.5", "reading=paper") in groups
     assert len(composition._BASES) == 3
+
+
+def test_a_sweep_of_another_config_directory_is_composed_by_hydra(hydra, monkeypatch):
+    """With --config-dir (or --config-path, --config-name) a sweep's jobs are Hydra's own
+    compositions: the cache's key holds the package's config files, not the user's."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    monkeypatch.setattr(ConfigLoaderImpl, "load_sweep_config", ConfigLoaderImpl.load_sweep_config)
+    monkeypatch.setattr(composition, "_SWEEP_BY_GROUPS", [True])
+
+    def no(*a, **k):
+        raise AssertionError("composed by config groups")
+
+    monkeypatch.setattr(composition, "sweep_config", no)
+    composition.compose_each_job_once(by_config_groups=False)
+    loader = hydra.config_loader
+    master = hydra.compose_config(
+        "config", ["hydra.sweep.dir=/tmp/sw/z", "hydra.mode=MULTIRUN"], RunMode.MULTIRUN
+    )
+    job = ["trials=2", "gamma=0.5"]
+    first = loader.load_sweep_config(master, job)  # the sweeper's check
+    assert loader.load_sweep_config(master, job) is first  # handed to the launcher
+    assert first.trials == 2 and first.hydra.overrides.task == job

@@ -78,14 +78,14 @@ def by_groups(repository, overrides: list[str], compose, name: str):
     would refuse, hydra.job.env_copy (read from the environment at each composition)."""
     from omegaconf import OmegaConf
 
+    from stbphd_cli.resources import config_dir
+
     parsed = None if os.environ.get(CACHE_ENV, "1") == "0" else _parsed(overrides)
     if parsed is None:
         return None
     is_value = [_is_value(repository, o) for o in parsed]
     values = [o for o, v in zip(parsed, is_value, strict=True) if v]
     groups = [o.input_line for o, v in zip(parsed, is_value, strict=True) if not v]
-    from stbphd_cli.resources import config_dir
-
     key = (name, os.getcwd(), config_dir(), tuple(groups))
     blob = _BASES.get(key)
     if blob is None:
@@ -267,11 +267,17 @@ def _save(path: Path, cfg) -> None:
         pass
 
 
-def compose_each_job_once() -> None:
+# whether a sweep's jobs are composed by their config groups (compose_each_job_once)
+_SWEEP_BY_GROUPS = [True]
+
+
+def compose_each_job_once(by_config_groups: bool = True) -> None:
     """Hydra composes every job of a sweep from scratch, twice (~0.2 s each): the sweeper to
     check the batch (Sweeper.validate_batch_is_legal), the launcher to run it. Here a job's
     config groups are composed once per process (by_groups: `experiment=mismatch
-    mismatch=ft_bias_0.5 reading=paper` once for its three gamma values), and the first
+    mismatch=ft_bias_0.5 reading=paper` once for its three gamma values) -- for the
+    package's own configs only (by_config_groups: the cache's key holds the package's
+    config files, not those of a --config-dir) -- and the first
     composition of a (master config, overrides) pair is handed to the second call, with
     the master's resolver cache as Hydra copies it: the same config either way (a
     composition is a function of its overrides; tested against Hydra's load_sweep_config);
@@ -279,6 +285,7 @@ def compose_each_job_once() -> None:
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from omegaconf import OmegaConf
 
+    _SWEEP_BY_GROUPS[0] = by_config_groups
     original = ConfigLoaderImpl.load_sweep_config
     if getattr(original, "shared", False):
         return
@@ -288,9 +295,12 @@ def compose_each_job_once() -> None:
         key = (id(master_config), tuple(sweep_overrides))
         cfg = kept.pop(key, None)
         if cfg is None:
-            cfg = sweep_config(self, master_config, sweep_overrides)
-            if cfg is None:  # Hydra's own composition (and message)
-                return original(self, master_config, sweep_overrides)
+            cfg = (
+                sweep_config(self, master_config, sweep_overrides) if _SWEEP_BY_GROUPS[0] else None
+            )
+            if cfg is None:  # Hydra's own composition (and message; it copies the cache)
+                cfg = kept[key] = original(self, master_config, sweep_overrides)
+                return cfg
             kept[key] = cfg
         OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg

@@ -369,7 +369,7 @@ def main(argv: list[str]) -> int:
 
         parse_each_yaml_once()
         copy_sources_shallowly()
-        compose_each_job_once()
+        compose_each_job_once(by_config_groups=plain)
     if launches:
         problem = preflight(args.overrides, args.multirun) or app_config(args, plain)
         if problem:
