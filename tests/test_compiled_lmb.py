@@ -5,7 +5,11 @@ Tolerance. The kernel does the reference's operations in the reference's order (
 Gaussian helpers are the same arithmetic; scipy's logsumexp and numpy's pairwise sums are
 reproduced step for step), so where numpy's exp / log / log1p loops are the libm calls the
 kernel makes -- no AVX-512 dispatch of them, checked by `same_elementary` -- every number is
-equal bit for bit. Elsewhere those loops may round differently by an ulp or two: a relative
+equal bit for bit. Where numpy dispatches them to AVX-512, the reference comparison runs in
+a child process with that dispatch turned off (NPY_DISABLE_CPU_FEATURES), bit for bit
+there: a near tie between two tracks' weights (an extraction at its threshold, the order of
+two estimates) goes whichever way the last bit says, so no tolerance holds across it.
+Elsewhere those loops may round differently by an ulp or two: a relative
 1e-16 in a weight, or, through an exponent ln w of magnitude up to ~700 (ln kappa without
 clutter is -700), 700 eps = 1.6e-13 in exp(ln w); the golden runs' bound for a contracting
 filter (50 eps a step, a contraction factor 10, a safety factor 10: 1.1e-12) times that
@@ -17,6 +21,9 @@ lost and re-acquired by birth (several tracks at once), the heavy-tailed noise m
 kinematic prediction, the capacities.
 """
 
+import os
+import subprocess
+import sys
 from dataclasses import fields
 
 import numpy as np
@@ -52,6 +59,21 @@ def same_elementary() -> bool:
 
 
 EXACT = same_elementary()
+
+
+def avx512_dispatch() -> list[str]:
+    """numpy's AVX-512 dispatch targets this CPU enables (X86_V4 and the AVX512_* ones)."""
+    try:
+        from numpy._core import _multiarray_umath as mu
+    except ImportError:  # numpy < 2
+        from numpy.core import _multiarray_umath as mu
+    feats = mu.__cpu_features__
+    return [t for t in mu.__cpu_dispatch__ if (t == "X86_V4" or "512" in t) and feats.get(t)]
+
+
+AVX512 = avx512_dispatch()
+# compared in a child without numpy's AVX-512 loops (test_..._without_numpys_avx512)
+IN_CHILD = not EXACT and AVX512 and not os.environ.get("NPY_DISABLE_CPU_FEATURES")
 
 
 def assert_close(got, want, what=""):
@@ -177,6 +199,8 @@ def test_kernel_equals_the_python_reference(make_cfg, monkeypatch, case, seed):
     """Every output of every step and every trial's final state (labels, existences,
     mixtures, anchor) equal the reference's; the streams reach what they are there for
     (several tracks, births, several hypotheses a step)."""
+    if IN_CHILD:
+        pytest.skip("numpy's AVX-512 exp/log here: compared by the child process of the next test")
     ov, kw = CASES[case]
     filt, P0 = make_filter(make_cfg, *ov)
     inp, m0 = streams(filt, 6, 50, seed, **kw)
@@ -206,6 +230,23 @@ def test_kernel_equals_the_python_reference(make_cfg, monkeypatch, case, seed):
         assert most >= 2 and out.n_est.max() >= 2 and max(len(h) for h in hyps) > 15
     if case == "capacity":
         assert most == 2
+
+
+def test_the_reference_comparison_without_numpys_avx512():
+    """Where numpy dispatches exp / log / log1p to AVX-512 (they then round differently from
+    the libm calls the kernel makes), the comparison above runs in a child process with that
+    dispatch off, where they are libm's: every case and seed passes there, bit for bit."""
+    if not IN_CHILD:
+        pytest.skip("numpy's elementary functions are compared in this process")
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(AVX512)}
+    test = f"{__file__}::test_kernel_equals_the_python_reference"
+    r = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", test],
+        env=env, capture_output=True, text=True, timeout=1200,
+    )  # fmt: skip
+    last = r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-2000:]
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+    assert f"{len(CASES) * 3} passed" in last and "skipped" not in last, last
 
 
 def test_a_crowded_step_grows_the_hypothesis_buffer(make_cfg):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
 from stbphd_cli.scoring.metrics import atcd, nees, ospa, set_distance
 
@@ -106,6 +107,23 @@ def test_nees_batch_equals_solve_and_leaves_out_what_is_not_positive_definite():
     assert nees_batch(first[1:2], cov[1:2], truth[1:2])[0] == got[1]
 
 
+@njit(cache=True)
+def _libm_power(x, p):
+    out = np.empty_like(x)
+    for i in range(x.size):
+        out[i] = x[i] ** p
+    return out
+
+
+def same_power() -> bool:
+    """Whether numpy's x ** p (p = 3, 1/3) gives the libm pow of compiled code."""
+    x = np.random.default_rng(0).uniform(0, 10, 1 << 14)
+    return all(np.array_equal(_libm_power(x, p), x**p) for p in (3.0, 1.0 / 3.0))
+
+
+SAME_POWER = same_power()
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.integers(1, 60),
@@ -117,7 +135,10 @@ def test_nees_batch_equals_solve_and_leaves_out_what_is_not_positive_definite():
 def test_batched_set_distance_equals_the_formula_bit_for_bit(N, K, shape, p, seed):
     """The kernel's nearest-point search (kernels._nearest: sorted along one axis, pruned)
     gives the set distance of metrics.set_distance, the full distance matrix, exactly: on a
-    lift, on points all on the search axis, with repeated points, and on a cloud."""
+    lift, on points all on the search axis, with repeated points, and on a cloud. Exactly
+    where numpy's power is the libm pow the kernel calls; where numpy dispatches it to
+    AVX-512 (p = 3: d^3 and the cube root), to within 8 eps of the value (each power there
+    is within an ulp or two of libm's)."""
     from stbphd_cli.scoring.metrics import summarize_batch
     from stbphd_cli.units import to_cm
 
@@ -148,4 +169,9 @@ def test_batched_set_distance_equals_the_formula_bit_for_bit(N, K, shape, p, see
         A = est[b][ok].reshape(-1, 3)
         A = A[np.isfinite(A).all(axis=1)]
         want = to_cm(set_distance(A, truth[b][ok], p))
-        assert sd[b] == want or (np.isnan(sd[b]) and np.isnan(want))
+        if np.isnan(want):
+            assert np.isnan(sd[b])
+        elif p in (1.0, 2.0) or SAME_POWER:  # x^1, x^2 and x^0.5 are exact everywhere
+            assert sd[b] == want
+        else:
+            assert abs(sd[b] - want) <= 8 * np.finfo(float).eps * abs(want)
