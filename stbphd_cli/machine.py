@@ -21,7 +21,8 @@ import platform
 from functools import cache
 
 
-def _numpy_simd() -> list[str]:
+def numpy_simd() -> list[str]:
+    """numpy's baseline and the dispatch targets this CPU enables."""
     try:
         from numpy._core import _multiarray_umath as mu
     except ImportError:  # numpy < 2
@@ -89,7 +90,7 @@ def arithmetic_identity() -> dict[str, object]:
         "machine": platform.machine(),
         "libc": " ".join(platform.libc_ver()),
         "numpy": numpy.__version__,
-        "numpy_simd": _numpy_simd(),
+        "numpy_simd": numpy_simd(),
         "scipy": scipy.__version__,
         "blas": _blas(),
         "numba": numba.__version__,

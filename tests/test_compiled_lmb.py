@@ -4,11 +4,12 @@
 Tolerance. The kernel does the reference's operations in the reference's order (the compiled
 Gaussian helpers are the same arithmetic; scipy's logsumexp and numpy's pairwise sums are
 reproduced step for step), so where numpy's exp / log / log1p loops are the libm calls the
-kernel makes -- no AVX-512 dispatch of them, checked by `same_elementary` -- every number is
-equal bit for bit. Where numpy dispatches them to AVX-512, the reference comparison runs in
-a child process with that dispatch turned off (NPY_DISABLE_CPU_FEATURES), bit for bit
-there: a near tie between two tracks' weights (an extraction at its threshold, the order of
-two estimates) goes whichever way the last bit says, so no tolerance holds across it.
+kernel makes -- no AVX-512 dispatch of them, checked by `elementary.numpy_is_libm` -- every
+number is equal bit for bit. Where numpy dispatches them to AVX-512, the reference
+comparison runs in a child process with that dispatch turned off (NPY_DISABLE_CPU_FEATURES),
+bit for bit there: a near tie between two tracks' weights (an extraction at its threshold,
+the order of two estimates) goes whichever way the last bit says, so no tolerance holds
+across it.
 Elsewhere those loops may round differently by an ulp or two: a relative
 1e-16 in a weight, or, through an exponent ln w of magnitude up to ~700 (ln kappa without
 clutter is -700), 700 eps = 1.6e-13 in exp(ln w); the golden runs' bound for a contracting
@@ -28,7 +29,7 @@ from dataclasses import fields
 
 import numpy as np
 import pytest
-from numba import njit
+from elementary import avx512_targets, numpy_is_libm
 
 from stbphd_cli.filters import lmb as lmb_module
 from stbphd_cli.filters.common import prior_cov
@@ -41,37 +42,8 @@ from stbphd_cli.pipeline import build_filter
 RTOL = 1e-10
 
 
-@njit(cache=True)
-def _elementary(x):
-    out = np.empty((3, x.size))
-    for i in range(x.size):
-        out[0, i] = np.exp(x[i])
-        out[1, i] = np.log(abs(x[i]))
-        out[2, i] = np.log1p(-abs(x[i]) / 800.0)
-    return out
-
-
-def same_elementary() -> bool:
-    """Whether numpy's exp, log and log1p give the compiled code's (libm's) numbers."""
-    x = np.random.default_rng(0).uniform(-700, 700, 1 << 14)
-    want = np.stack([np.exp(x), np.log(np.abs(x)), np.log1p(-np.abs(x) / 800.0)])
-    return bool(np.array_equal(_elementary(x), want))
-
-
-EXACT = same_elementary()
-
-
-def avx512_dispatch() -> list[str]:
-    """numpy's AVX-512 dispatch targets this CPU enables (X86_V4 and the AVX512_* ones)."""
-    try:
-        from numpy._core import _multiarray_umath as mu
-    except ImportError:  # numpy < 2
-        from numpy.core import _multiarray_umath as mu
-    feats = mu.__cpu_features__
-    return [t for t in mu.__cpu_dispatch__ if (t == "X86_V4" or "512" in t) and feats.get(t)]
-
-
-AVX512 = avx512_dispatch()
+EXACT = numpy_is_libm("exp", "log", "log1p")
+AVX512 = avx512_targets()
 # compared in a child without numpy's AVX-512 loops (test_..._without_numpys_avx512)
 IN_CHILD = not EXACT and AVX512 and not os.environ.get("NPY_DISABLE_CPU_FEATURES")
 

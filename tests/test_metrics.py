@@ -4,9 +4,9 @@ import itertools
 
 import numpy as np
 import pytest
+from elementary import numpy_is_libm
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from numba import njit
 
 from stbphd_cli.scoring.metrics import atcd, nees, ospa, set_distance
 
@@ -107,21 +107,7 @@ def test_nees_batch_equals_solve_and_leaves_out_what_is_not_positive_definite():
     assert nees_batch(first[1:2], cov[1:2], truth[1:2])[0] == got[1]
 
 
-@njit(cache=True)
-def _libm_power(x, p):
-    out = np.empty_like(x)
-    for i in range(x.size):
-        out[i] = x[i] ** p
-    return out
-
-
-def same_power() -> bool:
-    """Whether numpy's x ** p (p = 3, 1/3) gives the libm pow of compiled code."""
-    x = np.random.default_rng(0).uniform(0, 10, 1 << 14)
-    return all(np.array_equal(_libm_power(x, p), x**p) for p in (3.0, 1.0 / 3.0))
-
-
-SAME_POWER = same_power()
+SAME_POWER = numpy_is_libm("pow", "cbrt")
 
 
 @settings(max_examples=40, deadline=None)

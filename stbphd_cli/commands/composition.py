@@ -97,9 +97,12 @@ def by_groups(repository, overrides: list[str], compose, name: str):
         # resolutions cached in a composition (`${now:...}`, `${stbphd.unique:}` of the run
         # directory) belong to the run that made it: neither kept nor reused
         OmegaConf.clear_cache(base)
+        try:
+            blob = _BASES[key] = pickle.dumps(base, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError):  # not kept: Hydra composes
+            return None
         if fresh and path is not None:
-            _save(path, base)
-        blob = _BASES[key] = pickle.dumps(base, protocol=pickle.HIGHEST_PROTOCOL)
+            _save(path, blob)
     cfg = with_values(pickle.loads(blob), values, parsed)
     if cfg is None or cfg.hydra.job.env_copy:
         return None
@@ -247,15 +250,16 @@ def _load(path: Path):
         return None
 
 
-def _save(path: Path, cfg) -> None:
-    """Write-then-rename (a reader sees no entry or the whole of it); the older half of the
-    entries removed past KEEP. A cache that cannot be written is left alone."""
+def _save(path: Path, blob: bytes) -> None:
+    """Write a pickled composition, then rename (a reader sees no entry or the whole of it);
+    the older half of the entries removed past KEEP. A cache that cannot be written is left
+    alone."""
     try:
         path.parent.mkdir(mode=0o700, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".", suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as f:
-                pickle.dump(cfg, f, protocol=pickle.HIGHEST_PROTOCOL)
+                f.write(blob)
             os.replace(tmp, path)
         except BaseException:
             os.unlink(tmp)
@@ -263,7 +267,7 @@ def _save(path: Path, cfg) -> None:
         entries = sorted(path.parent.glob("*.pkl"), key=lambda p: p.stat().st_mtime_ns)
         for old in entries[: len(entries) - KEEP // 2] if len(entries) > KEEP else []:
             old.unlink(missing_ok=True)
-    except (OSError, pickle.PicklingError, TypeError):  # not cached: composed next time
+    except OSError:  # not cached: composed next time
         pass
 
 
