@@ -25,6 +25,14 @@ from stbphd_cli.threads import job_threads
 # Helpers are called from compiled code only: no CPython or C entry points to build (each
 # costs ~40 ms of compilation).
 inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# ... and the small ones a kernel calls per component per step, inlined into it by numba
+# (inline="always", the same arithmetic bit for bit): a call of a helper with array
+# arguments pays an NRT_incref/NRT_decref pair per array that numba's reference-count pruning
+# leaves in these loops, atomic operations that took as much time as the STB-PHD kernel's
+# arithmetic (perf, docs/performance.md). Inlining costs compilation time at every call
+# site, so it is kept to the hot helpers (the PHD kernels' algebra and per-step helpers,
+# the scoring's per-step distances), not the particle filter's (its compilation took 30x).
+inlined = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")
 
 
 @inner
@@ -159,6 +167,34 @@ def _clock(typingctx):
         return builder.fadd(sec, builder.fmul(nsec, ir.Constant(f64, 1e-9)))
 
     return types.float64(), codegen
+
+
+@intrinsic
+def borrowed(typingctx, a):
+    """A view of the array `a` that holds no reference to its memory (its meminfo null), for
+    a kernel's hot loops: numba counts a reference for every array a variable takes or a
+    helper is given, an atomic NRT_incref/NRT_decref pair, and in these loops its pruning
+    leaves many (perf: two thirds of the STB-PHD kernel's time, docs/performance.md). The
+    view is valid while `a`'s owner lives: an argument of the kernel, or a local array the
+    kernel still uses after the view's last use (a scratch buffer carved anew each trial)."""
+    if not isinstance(a, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        context.populate_array(
+            out,
+            data=src.data,
+            shape=src.shape,
+            strides=src.strides,
+            itemsize=src.itemsize,
+            meminfo=None,
+            parent=None,
+        )
+        return out._getvalue()
+
+    return a(a), codegen
 
 
 @inner

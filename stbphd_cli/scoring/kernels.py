@@ -14,10 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from stbphd_cli.jit import inner, pairwise_sum
+from stbphd_cli.jit import borrowed, inlined, inner, pairwise_sum
 
 
-@inner
+@inlined
 def _finite3(est, b, t, j):
     """Whether the point est[b, t, j] (3,) is finite (an extracted estimate)."""
     return (
@@ -27,7 +27,7 @@ def _finite3(est, b, t, j):
     )
 
 
-@inner
+@inlined
 def _dist3(x, i, y, j):
     """|x[i] - y[j]| for rows of (., 3) arrays, as np.linalg.norm(axis=-1) computes it."""
     d0 = x[i, 0] - y[j, 0]
@@ -50,7 +50,7 @@ def _pow(x, p):
 SLACK = 1.0 - 1e-12
 
 
-@inner
+@inlined
 def _nearest(P, T, dP, dT):
     """dP[a] = min_i |P[a] - T[i]| and dT[i] = min_a |P[a] - T[i]| (P (n, 3), T (m, 3)),
     each distance as _dist3(P, a, T, i) computes it, so the minima equal those of the full
@@ -111,6 +111,9 @@ def trial_metrics(b0, b1, est, n_est, truth, c, p, window, err, o, g, out):
     mean OSPA, mean GOSPA, set distance, ATCD, mean error, RMSE and track-loss fraction over
     the steps with a truth (NaN if none), as metrics.summarize defines them.
     est (B, N, K, 3) NaN-padded with n_est (B, N); truth (B, N, 3)."""
+    # the chunk's arrays borrowed (jit.borrowed): the steps' views of them count no references
+    est, n_est, truth = borrowed(est), borrowed(n_est), borrowed(truth)
+    err, o, g, out = borrowed(err), borrowed(o), borrowed(g), borrowed(out)
     N, K = est.shape[1], est.shape[2]
     cp = c**p
     q = 1.0 / p

@@ -6,13 +6,15 @@ so a kernel built from these gives the generic kernels' numbers bit for bit (tes
 Every matrix buffer is a stack (J, n, n) and the helpers take (buffer, index) rather than a
 view: a view costs numba a reference count pair, which at this size is as much as the
 arithmetic (measured ~10 ns a call); plain arrays rather than tuples keep compilation short.
+For the same reason the helpers are inlined into the kernels that call them (jit.inlined):
+a call left the pair for each array argument.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from stbphd_cli.jit import inner
+from stbphd_cli.jit import inlined
 
 # Constant slot indices and sizes as int64 values: a literal argument would make numba
 # compile the callee once more for that literal.
@@ -21,7 +23,7 @@ SLOTS = (np.int64(0), np.int64(1), np.int64(2), np.int64(3), np.int64(6))
 NOT_PD = 1  # status: a covariance lost positive definiteness (the generic chol raises)
 
 
-@inner
+@inlined
 def chol(A, ja, L, jl, n):
     """L[jl] = lower Cholesky factor of A[ja, :n, :n] (gaussian.chol); False if A is not
     positive definite (where gaussian.chol raises)."""
@@ -42,7 +44,21 @@ def chol(A, ja, L, jl, n):
     return True
 
 
-@inner
+@inlined
+def first_max(w, n):
+    """np.argmax(w[:n]) for n >= 1: the first of the largest, or the first NaN (numpy's
+    rule), without the view and the library call's reference counts (one step calls it up
+    to three times)."""
+    best = 0
+    for j in range(1, n):
+        if np.isnan(w[best]):
+            break
+        if w[j] > w[best] or np.isnan(w[j]):
+            best = j
+    return best
+
+
+@inlined
 def tril_inv3(L, jl, X, jx):
     """X[jx] = L[jl]^-1 of a lower-triangular 3x3 (gaussian._tril_inv)."""
     for i in range(3):
@@ -57,7 +73,7 @@ def tril_inv3(L, jl, X, jx):
             X[jx, i, c] = acc / L[jl, i, i]
 
 
-@inner
+@inlined
 def logdiag3(L, jl):
     """sum_i ln L_ii, summed as np.sum(np.log(np.diag(L))) sums."""
     acc = 0.0
@@ -66,7 +82,7 @@ def logdiag3(L, jl):
     return acc
 
 
-@inner
+@inlined
 def gain(P, j, R, S_inv, K, jo, T):
     """gaussian.gain_terms of component P[j] with H = [I 0] and observation covariance R
     (3, 3): S = sym(P_pos + R), S^-1 = L^-T L^-1 into S_inv[jo], K = P H^T S^-1 into K[jo]
@@ -98,7 +114,7 @@ def gain(P, j, R, S_inv, K, jo, T):
     return 2.0 * logdiag3(T, I1), True
 
 
-@inner
+@inlined
 def joseph(P, j, K, jk, R, out, jo, W):
     """gaussian.joseph of P[j] with gain K[jk] and H = [I 0]: A = I - K H, out[jo] =
     A P A^T + K R K^T (upper triangle, mirrored); W (3, 6, 6) scratch (A, A P, K R)."""
@@ -129,7 +145,7 @@ def joseph(P, j, K, jk, R, out, jo, W):
             out[jo, c, a] = acc
 
 
-@inner
+@inlined
 def quad3(y, S_inv, j):
     """y^T S_inv[j] y (gaussian.quad)."""
     acc = 0.0
@@ -141,7 +157,7 @@ def quad3(y, S_inv, j):
     return acc
 
 
-@inner
+@inlined
 def predict_one(m, P, j, Q, iq, Bu, tau, om, oP, jo, W):
     """gaussian.kf_predict of component j with F = [[I, tau I], [0, I]] and noise Q[iq]:
     om[jo] = F m + B u, oP[jo] = F P F^T + Q (upper triangle, mirrored); W[0] scratch."""
@@ -162,7 +178,7 @@ def predict_one(m, P, j, Q, iq, Bu, tau, om, oP, jo, W):
             oP[jo, c, a] = v
 
 
-@inner
+@inlined
 def control(u, b_pos, b_vel, Bu):
     """B u for B = [[b_pos I], [b_vel I]] (gaussian.mv)."""
     for i in range(3):
@@ -170,7 +186,7 @@ def control(u, b_pos, b_vel, Bu):
         Bu[i + 3] = b_vel * u[i]
 
 
-@inner
+@inlined
 def copy_component(m, P, j, om, oP, jo):
     """om[jo], oP[jo] = m[j], P[j]."""
     for a in range(6):
@@ -179,7 +195,7 @@ def copy_component(m, P, j, om, oP, jo):
             oP[jo, a, c] = P[j, a, c]
 
 
-@inner
+@inlined
 def cog_structure(tau, kinematic):
     """(b_pos, b_vel, g_pos, g_vel) of the CoG model for a step tau (filters/model.py):
     G = [[tau^2 / 2 I], [tau I]], B = G (force-driven) or 0 (kinematic)."""
@@ -190,7 +206,7 @@ def cog_structure(tau, kinematic):
     return g_pos, g_vel, g_pos, g_vel
 
 
-@inner
+@inlined
 def process_noise(q, q_miss, g_pos, g_vel, Q, Q_lost):
     """Q = q G G^T and Q_lost = Q + q_miss G G^T (6, 6) for G = [[g_pos I], [g_vel I]]: the
     model's white-acceleration noise (filters/model.py; q = sigma_F^2 / M^2 + sigma_a^2, or

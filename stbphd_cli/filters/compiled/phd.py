@@ -23,6 +23,7 @@ from stbphd_cli.filters.compiled.algebra import (
     cog_structure,
     control,
     copy_component,
+    first_max,
     gain,
     joseph,
     logdiag3,
@@ -32,7 +33,7 @@ from stbphd_cli.filters.compiled.algebra import (
     tril_inv3,
 )
 from stbphd_cli.filters.gaussian import LOG_2PI, heaviest_first
-from stbphd_cli.jit import inner, thread_clock
+from stbphd_cli.jit import borrowed, inlined, inner, thread_clock
 
 # reference_anchor: posterior re-anchors once reanchor_s of stream time has passed, to within
 # this (s): steps of tau summed to reanchor_s fall short of it by rounding (10 x 0.01 < 0.1).
@@ -153,7 +154,7 @@ def phd_update(
     return J * (Z1 - Z0 + 1), True
 
 
-@inner
+@inlined
 def reduce_mixture(
     w, m, P, J, prune, merge, cap, ow, om, oP, L, remaining, group, dv, order, rw, rm, rP
 ):
@@ -220,7 +221,7 @@ def reduce_mixture(
     return kept, True
 
 
-@inner
+@inlined
 def kl_to_reference(m, P, j, ref, RF, logdiag_R, T, y, d):
     """stb_phd's D = KL(N(m_pre, P_pre) || N(ref, R)) of component j's position part
     (gaussian.gaussian_kl); RF[1] = L_R^-1 and logdiag_R = sum ln diag L_R, the constant
@@ -252,7 +253,7 @@ def kl_to_reference(m, P, j, ref, RF, logdiag_R, T, y, d):
     return 0.5 * (((sAA + yy) - 3) + logdet), True
 
 
-@inner
+@inlined
 def compensation_covariance(R_t, resid, n, gamma, floor, C):
     """stb_phd.compensation_covariance, in place on R_t, over resid[:n]; C (3, 3) scratch."""
     for a in range(3):
@@ -321,39 +322,40 @@ def compensate(J, ref, R_t, R_gain, gamma, m, P, S_inv, K, T, W, y, tP):
 
 @inner
 def take1(buf, o, n):
-    """buf[o : o + n] and the offset after it (the scratch of phd_advance)."""
-    return buf[o : o + n], o + n
+    """buf[o : o + n] and the offset after it (the scratch of phd_advance), borrowed (jit.
+    borrowed: valid while `buf` lives)."""
+    return borrowed(buf[o : o + n]), o + n
 
 
 @inner
 def take2(buf, o, n, a):
     """buf[o : o + n a] as (n, a) and the offset after it."""
-    return buf[o : o + n * a].reshape((n, a)), o + n * a
+    return borrowed(buf[o : o + n * a].reshape((n, a))), o + n * a
 
 
 @inner
 def take3(buf, o, n, a, c):
     """buf[o : o + n a c] as (n, a, c) and the offset after it."""
-    return buf[o : o + n * a * c].reshape((n, a, c)), o + n * a * c
+    return borrowed(buf[o : o + n * a * c].reshape((n, a, c))), o + n * a * c
 
 
-@inner
-def write_estimates(w, m, P, J, extract, max_weight, out, b, t):
+@inlined
+def write_estimates(w, m, P, J, extract, max_weight, est, n_est, est_cov, b, t):
     """gm_phd.GmPhd.estimate into step t of trial b: the heaviest component (max_weight) or
     the components with w > extract (heaviest first; n_est counts them all, est holds the
-    first S), the heaviest's position covariance."""
+    first S), the heaviest's position covariance (ChunkOutputs' est, n_est, est_cov)."""
     n = 0
     for j in range(J):
         if (max_weight and j == 0) or (not max_weight and w[j] > extract):
-            if n < out.est.shape[2]:
+            if n < est.shape[2]:
                 for q in range(3):
-                    out.est[b, t, n, q] = m[j, q]
+                    est[b, t, n, q] = m[j, q]
             n += 1
-    out.n_est[b, t] = n
+    n_est[b, t] = n
     if n:
         for a in range(3):
             for c in range(3):
-                out.est_cov[b, t, a, c] = P[0, a, c]
+                est_cov[b, t, a, c] = P[0, a, c]
 
 
 @njit(cache=True, nogil=True)
@@ -364,28 +366,44 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
     I0, I1, I2, N3, N6 = SLOTS
     b_pos, b_vel, g_pos, g_vel = cog_structure(tau, k.kinematic)
     Jp = k.cap + 1
-    RF = np.empty((3, 3, 3))  # the reference covariance's factor, constant
+    # every array the steps touch, borrowed (jit.borrowed): the inputs, outputs and state are
+    # the kernel's arguments, the scratch is carved from fb, bb and ob, which each trial uses
+    avail, u_in, off, obs = (
+        borrowed(inp.avail),
+        borrowed(inp.u),
+        borrowed(inp.off),
+        borrowed(inp.obs),
+    )
+    R, birth_cov, status = borrowed(k.R), borrowed(k.birth_cov), borrowed(st.status)
+    refs, kl_out, fired = borrowed(out.refs), borrowed(out.kl), borrowed(out.fired)
+    est, n_est, est_cov = borrowed(out.est), borrowed(out.n_est), borrowed(out.est_cov)
+    T_steps = avail.shape[1]
+    m_max = 0  # the block's largest observation set: one scratch for all its trials
+    for b in range(b0, b1):
+        for t in range(T_steps):
+            m_max = max(m_max, off[b, t + 1] - off[b, t])
+    Ju = Jp * (m_max + 1)
+    # the scratch, carved from one buffer (one allocation, not thirty: a one-step call,
+    # the Tracker's, pays it every step)
+    fb = np.empty(99 + Jp * 108 + Ju * 122 + 183)
+    bb = np.empty(2 * Ju, dtype=np.bool_)
+    ob = np.empty(Ju, dtype=np.int64)
+    RF, o0 = take3(fb, 0, 3, 3, 3)  # the reference covariance's factor, constant
+    Q, o0 = take3(fb, o0, 1, 6, 6)
+    Q_lost, o0 = take3(fb, o0, 1, 6, 6)
     for a in range(3):
         for c in range(3):
-            RF[2, a, c] = k.R[a, c]
+            RF[2, a, c] = R[a, c]
     chol(RF, I2, RF, I0, N3)
     tril_inv3(RF, I0, RF, I1)
     logdiag_R = logdiag3(RF, I0)
-    Q, Q_lost = np.empty((1, 6, 6)), np.empty((1, 6, 6))
     for b in range(b0, b1):
-        if st.status[b]:
+        if status[b]:
             continue
         t_start = thread_clock()  # the trial's own CPU time (out.seconds)
-        T_steps = inp.avail.shape[1]
-        m_max = 0
-        for t in range(T_steps):
-            m_max = max(m_max, inp.off[b, t + 1] - inp.off[b, t])
-        Ju = Jp * (m_max + 1)
-        w, m, P = st.w[b], st.m[b], st.P[b]  # the posterior (views of the state)
-        # the scratch, carved from one buffer (one allocation, not thirty: a one-step call,
-        # the Tracker's, pays it every step)
-        fb = np.empty(Jp * 108 + Ju * 122 + 183)
-        pw, o = take1(fb, 0, Jp)  # the prediction
+        # the posterior (views of the state)
+        w, m, P = borrowed(st.w[b]), borrowed(st.m[b]), borrowed(st.P[b])
+        pw, o = take1(fb, o0, Jp)  # the prediction
         pm, o = take2(fb, o, Jp, 6)
         pP, o = take3(fb, o, Jp, 6, 6)
         uw, o = take1(fb, o, Ju)  # the update
@@ -409,30 +427,28 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
         base, o = take1(fb, o, 6)
         R_gain, o = take2(fb, o, 3, 3)
         C, o = take2(fb, o, 3, 3)
-        bb = np.empty(2 * Ju, dtype=np.bool_)
-        remaining, group = bb[:Ju], bb[Ju:]
-        order = np.empty(Ju, dtype=np.int64)
+        remaining, group, order = borrowed(bb[:Ju]), borrowed(bb[Ju:]), borrowed(ob[:Ju])
         last_u, anchor, ref, R_t, resid = (
-            st.last_u[b],
-            st.anchor[b],
-            st.ref[b],
-            st.R_t[b],
-            st.resid[b],
+            borrowed(st.last_u[b]),
+            borrowed(st.anchor[b]),
+            borrowed(st.ref[b]),
+            borrowed(st.R_t[b]),
+            borrowed(st.resid[b]),
         )
         J = st.J[b]
         n_res = st.n_res[b]
         since = st.since[b]
         process_noise(inp.noise[b, 0], inp.noise[b, 1], g_pos, g_vel, Q[0], Q_lost[0])
         for t in range(T_steps):
-            have_u = inp.avail[b, t]
+            have_u = avail[b, t]
             if k.stb:  # the reference's base: the previous estimate (one_step) or its own state
-                jb = np.argmax(w[:J]) if (k.one_step and J > 0) else -1
+                jb = first_max(w, J) if (k.one_step and J > 0) else -1
                 for a in range(6):
                     base[a] = m[jb, a] if jb >= 0 else ref[a]
             # gm_phd.prediction_terms
             if have_u:
                 for i in range(3):
-                    last_u[i] = inp.u[b, t, i]
+                    last_u[i] = u_in[b, t, i]
             total = 0.0
             for j in range(J):
                 total += w[j]
@@ -449,15 +465,15 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                 for a in range(6):
                     pm[Jp_t, a] = anchor[a]
                     for c in range(6):
-                        pP[Jp_t, a, c] = k.birth_cov[a, c]
+                        pP[Jp_t, a, c] = birth_cov[a, c]
                 Jp_t += 1
             if have_u:
-                R_lik = R_t if (k.stb and k.likelihood) else k.R
+                R_lik = R_t if (k.stb and k.likelihood) else R
                 Ju_t, ok = phd_update(
                     Jp_t,
-                    inp.off[b, t],
-                    inp.off[b, t + 1],
-                    inp.obs,
+                    off[b, t],
+                    off[b, t + 1],
+                    obs,
                     R_lik,
                     k.p_detect,
                     k.kappa,
@@ -477,7 +493,7 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                     num,
                 )
                 if not ok:
-                    st.status[b] = NOT_PD
+                    status[b] = NOT_PD
                     break
                 sw, sm, sP, n_src = uw, um, uP, Ju_t
             else:  # a lost step: the prediction is the posterior
@@ -487,26 +503,26 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                 order, w, m, P,
             )  # fmt: skip
             if not ok:
-                st.status[b] = NOT_PD
+                status[b] = NOT_PD
                 break
             if k.stb:
                 # the reference F base + G u (u held over a lost step)
                 for i in range(3):
                     ref[i] = (base[i] + tau * base[i + 3]) + g_pos * last_u[i]
                     ref[i + 3] = base[i + 3] + g_vel * last_u[i]
-                    out.refs[b, t, i] = ref[i]
+                    refs[b, t, i] = ref[i]
                 if J > 0:
-                    j = np.argmax(w[:J])
+                    j = first_max(w, J)
                     D, ok = kl_to_reference(m, P, j, ref, RF, logdiag_R, T, y, d)
                     if not ok:
-                        st.status[b] = NOT_PD
+                        status[b] = NOT_PD
                         break
-                    out.kl[b, t] = D
+                    kl_out[b, t] = D
                     for q in range(3):
                         resid[n_res % k.window, q] = m[j, q] - ref[q]
                     n_res += 1
                     fire = have_u and k.gamma > 0 and D > k.kl_threshold
-                    out.fired[b, t] = fire
+                    fired[b, t] = fire
                     if fire:
                         compensation_covariance(
                             R_t, resid, min(n_res, k.window), k.gamma, k.floor, C
@@ -514,21 +530,21 @@ def phd_advance(b0, b1, tau, st, inp, k, out):
                         if k.reweight and not reweight(
                             J, ref, R_t, k.gamma, w, m, P, S_inv, K, T, y, order, ow, om, oP
                         ):
-                            st.status[b] = NOT_PD
+                            status[b] = NOT_PD
                             break
                         if k.pseudo and not compensate(
                             J, ref, R_t, R_gain, k.gamma, m, P, S_inv, K, T, W, y, pP
                         ):
-                            st.status[b] = NOT_PD
+                            status[b] = NOT_PD
                             break
                 if k.reanchor:  # restart the dead reckoning from the corrected posterior
                     since += tau
                     if J > 0 and since >= k.reanchor_s - REANCHOR_TOL:
-                        j = np.argmax(w[:J])
+                        j = first_max(w, J)
                         for a in range(6):
                             ref[a] = m[j, a]
                         since = 0.0
-            write_estimates(w, m, P, J, k.extract, k.max_weight, out, b, t)
+            write_estimates(w, m, P, J, k.extract, k.max_weight, est, n_est, est_cov, b, t)
         st.J[b] = J
         st.n_res[b] = n_res
         st.since[b] = since

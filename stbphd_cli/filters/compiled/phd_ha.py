@@ -304,7 +304,9 @@ def phd_ha_advance(b0, b1, tau, st, inp, k, out):
             if not ok:
                 st.status[b] = NOT_PD
                 break
-            write_estimates(w, m, P, J, k.extract, k.max_weight, out, b, t)
+            write_estimates(
+                w, m, P, J, k.extract, k.max_weight, out.est, out.n_est, out.est_cov, b, t
+            )
         st.J[b] = J
         st.k[b] = n
         out.seconds[b] = thread_clock() - t_start
