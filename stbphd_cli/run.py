@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterable, Iterator
@@ -201,13 +202,19 @@ def chunks(n: int, size: int) -> list[np.ndarray]:
     return parts
 
 
+# Chunks computed at once, beside the one the caller scores and writes: the chunk's truth and
+# sensors run on its own thread before its filter runs on all cores, so with one chunk in
+# flight a core waits while they run; with two, one chunk's truth overlaps the other's filter.
+IN_FLIGHT = 2
+
+
 def ahead(job: Job, parts: list[np.ndarray], pool) -> Iterator:
-    """run_chunk of each part in turn, the next one computed on `pool` (a one-thread
-    executor; the caller shuts it down, which waits for a chunk in flight) while the caller
-    scores and writes this one (the kernels release the GIL, so one chunk's Python overlaps
-    the other's compiled work): two chunks in memory at most. The first chunk starts at
-    once, before the caller draws it, so that the caller's own set-up (the Parquet file)
-    overlaps it. A trial's numbers do not depend on the thread that runs it
+    """run_chunk of each part in turn, the next IN_FLIGHT computed on `pool` (an executor of
+    IN_FLIGHT threads; the caller shuts it down, which waits for the chunks in flight) while
+    the caller scores and writes this one (the kernels release the GIL, so one chunk's Python
+    overlaps the others' compiled work): IN_FLIGHT + 1 chunks in memory at most. The first
+    chunks start at once, before the caller draws them, so that the caller's own set-up (the
+    Parquet file) overlaps them. A trial's numbers do not depend on the thread that runs it
     (jit.on_threads), nor its time, which is the CPU time of the threads that ran it. The
     job's set-up (factorisations, bases) is done by warm_up before, so the threads share
     nothing they write. A timing run (time_runs > 1) runs its chunks one after another, on
@@ -215,16 +222,18 @@ def ahead(job: Job, parts: list[np.ndarray], pool) -> Iterator:
     them (on a 2-core machine the other chunk's work would share the cache and the cores)."""
     if job.spec.time_runs > 1:
         return (run_chunk(job, p) for p in parts)
-    nxt = pool.submit(run_chunk, job, parts[0]) if parts else None
-    return _in_turn(pool, job, parts, nxt)
+    pending = deque(pool.submit(run_chunk, job, p) for p in parts[:IN_FLIGHT])
+    return _in_turn(pool, job, parts, pending)
 
 
-def _in_turn(pool, job: Job, parts: list[np.ndarray], nxt) -> Iterator:
-    """ahead's chunks as they finish, each next one submitted as this one is handed out."""
-    for i in range(len(parts)):
-        arrays = nxt.result()
-        if i + 1 < len(parts):
-            nxt = pool.submit(run_chunk, job, parts[i + 1])
+def _in_turn(pool, job: Job, parts: list[np.ndarray], pending: deque) -> Iterator:
+    """ahead's chunks in order as they finish, the next one submitted as one is handed out."""
+    nxt = len(pending)
+    while pending:
+        arrays = pending.popleft().result()
+        if nxt < len(parts):
+            pending.append(pool.submit(run_chunk, job, parts[nxt]))
+            nxt += 1
         yield arrays
 
 
@@ -257,7 +266,7 @@ def run_summary(
 
     job = prepared(cfg)
     # the first chunk starts in ahead: its algebra on one BLAS thread too (small_dense)
-    with small_dense(), ThreadPoolExecutor(1, thread_name_prefix="stbphd-chunk") as pool:
+    with small_dense(), ThreadPoolExecutor(IN_FLIGHT, thread_name_prefix="stbphd-chunk") as pool:
         outputs = ahead(job, chunks(int(cfg.trials), int(cfg.chunk)), pool)
         return write_job(cfg, out_dir, job, outputs, console, digest)
 

@@ -336,6 +336,29 @@ def test_pairwise_sum_is_numpys(n):
     assert numpy_sum(a) == np.sum(a)
 
 
+def test_a_borrowed_view_is_its_arrays_own_memory():
+    """jit.borrowed: the view reads and writes the array's memory with its shape and
+    strides (a row, and a column's strided slice), and leaves its reference count alone."""
+    import sys
+
+    from numba import njit
+
+    from stbphd_cli.jit import borrowed
+
+    @njit
+    def through(a):
+        row, col = borrowed(a[1]), borrowed(a[:, 2])
+        row[0] = 5.0
+        col[3] = 7.0
+        return row.shape[0], row.strides[0], col.shape[0], col.strides[0], row.sum()
+
+    a = np.arange(20.0).reshape(4, 5)
+    refs = sys.getrefcount(a)
+    assert through(a) == (5, 8, 4, 40, 5.0 + 6 + 7 + 8 + 9)
+    assert a[1, 0] == 5.0 and a[3, 2] == 7.0 and a[0, 0] == 0.0
+    assert sys.getrefcount(a) == refs
+
+
 @pytest.mark.parametrize("name", ["stb_phd", "smc_phd"])
 def test_time_runs_keeps_the_numbers_and_takes_each_trials_fastest(make_cfg, monkeypatch, name):
     """time_runs=3 runs each chunk's filter 3 times from its priors: the outputs are the
