@@ -176,7 +176,9 @@ def borrowed(typingctx, a):
     helper is given, an atomic NRT_incref/NRT_decref pair, and in these loops its pruning
     leaves many (perf: two thirds of the STB-PHD kernel's time, docs/performance.md). The
     view is valid while `a`'s owner lives: an argument of the kernel, or a local array the
-    kernel still uses after the view's last use (a scratch buffer carved anew each trial)."""
+    kernel still uses after the view's last use (phd_advance's scratch, allocated once a
+    block and carved again by every trial, so it lives through the trial loop). Never
+    return one or keep it past its owner."""
     if not isinstance(a, types.Array):
         return None
 

@@ -265,7 +265,7 @@ def run_summary(
     from concurrent.futures import ThreadPoolExecutor
 
     job = prepared(cfg)
-    # the first chunk starts in ahead: its algebra on one BLAS thread too (small_dense)
+    # the first chunks start in ahead: their algebra on one BLAS thread too (small_dense)
     with small_dense(), ThreadPoolExecutor(IN_FLIGHT, thread_name_prefix="stbphd-chunk") as pool:
         outputs = ahead(job, chunks(int(cfg.trials), int(cfg.chunk)), pool)
         return write_job(cfg, out_dir, job, outputs, console, digest)
