@@ -8,7 +8,10 @@ processes, start-up and the first run's compilation. Prints Markdown tables (med
 - the targets: 2,000 trials of each filter, Table 4 at 100 trials, the mismatch map at 30;
 - start-up: `import stbphd_cli.cli`; `stbphd run trials=1`; its parts in one process
   (composition + validation, the job's set-up, the warm-up trial);
-- --cold: `stbphd run trials=1` with an empty numba cache minus the same run warm.
+- --cold: `stbphd run trials=1` with an empty numba cache minus the same run warm;
+- --ratio: end to end against the kernel alone (issue 24: within 2x), side by side: in turn,
+  `stbphd run trials=N` as a fresh process and STB-PHD's chunk kernel alone over the same
+  number of trials (scripts/bench_kernels.py, its own fresh process), trial-steps/s of each.
 Targets: 10,000 trials <= 2.5 s; each filter x 2,000 <= 6 s (SMC-PHD <= 30 s); Table 4 x 100
 <= 60 s; mismatch x 30 <= 120 s; import <= 0.3 s; first-run compilation <= 15 s.
 """
@@ -88,6 +91,32 @@ def startup_parts() -> None:
     print(json.dumps(dict(zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True))))
 
 
+def kernel_rate(trials: int) -> float:
+    """STB-PHD's chunk kernel alone over `trials` trials (bench_kernels.py in a fresh
+    process, the median of 3): trial-steps/s of wall time."""
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_kernels.py")
+    cmd = [sys.executable, script, "--filters", "stb_phd", "--trials", str(trials)]
+    cmd += ["--repeats", "3"]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    row = [r for r in out.splitlines() if r.startswith("| stb_phd |")][0]
+    return float(row.split("|")[5])
+
+
+def ratio(trials: int, repeats: int, out: str) -> None:
+    """The --ratio table: end to end and the kernel alone, in turn, medians."""
+    e2e, kern = [], []
+    for _ in range(repeats):
+        e2e.append(trials * 100 / wall(run_cmd(trials, out)))
+        kern.append(kernel_rate(min(trials, 10000)))
+    med = statistics.median
+    print(f"## End to end against the kernel alone (median of {repeats}, in turn)\n")
+    print("| trials | end to end trial-steps/s | kernel alone | ratio | target |")
+    print("|---|---|---|---|---|")
+    each = ", ".join(f"{k / e:.2f}" for k, e in zip(kern, e2e, strict=True))
+    print(f"| {trials} | {med(e2e) / 1e6:.3f} M | {med(kern) / 1e6:.3f} M | "
+          f"{med(kern) / med(e2e):.2f}x (each: {each}) | <= 2x |")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -95,10 +124,15 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="also time a first run (~30 s)")
     ap.add_argument("--parts", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="skip the sweeps and the filters")
+    ap.add_argument("--ratio", action="store_true", help="only end to end vs the kernel alone")
     args = ap.parse_args()
     if args.parts:
         return startup_parts()
     out = tempfile.mkdtemp(prefix="bench_pipeline_")
+    if args.ratio:
+        wall(run_cmd(1, out))  # a warm cache
+        ratio(args.trials, args.repeats, out)
+        return shutil.rmtree(out, ignore_errors=True)
 
     wall(run_cmd(1, out))  # a warm cache for what follows
     e2e = [wall(run_cmd(args.trials, out)) for _ in range(args.repeats)]

@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from stbphd_cli import __version__, startup
+from stbphd_cli import __version__, startup, threads
 from stbphd_cli.commands import EXIT_USAGE, config_dir, fail  # noqa: F401 (re-exported)
 
 # name -> module of stbphd_cli.commands, in the order --help lists them
@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv[0] in ("-sc", "--shell-completion"):
         return complete(argv)
     if argv[0] in COMMANDS:
+        threads.blas_starts_single()  # before numpy loads (threads.py)
         startup.pause()  # while the command's modules load (startup.py)
         try:
             try:

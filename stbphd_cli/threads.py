@@ -19,6 +19,18 @@ import os
 from typing import Iterator
 
 JOBS_ENV = "STBPHD_PARALLEL_JOBS"
+BLAS_ENV = "OPENBLAS_NUM_THREADS"
+
+
+def blas_starts_single() -> None:
+    """OPENBLAS_NUM_THREADS=1 unless the user set it; call before numpy loads (the CLI does).
+    OpenBLAS otherwise starts a thread per core when it loads, twice (numpy's and scipy's
+    copies), and they spin on the cores while the command's modules load and its config
+    composes (perf: 17 % of the first second's samples; `stbphd run trials=10` 0.98 -> 0.78
+    s, docs/performance.md). Work that wants more threads asks for them (big_solves:
+    threadpoolctl raises the count, which starts the threads then); a trial's algebra runs
+    on one anyway (small_dense). A launcher's worker processes inherit the setting."""
+    os.environ.setdefault(BLAS_ENV, "1")
 
 
 def cores() -> int:

@@ -4,7 +4,7 @@ density: mass preserved, its CoG offset the integral of the density."""
 import numpy as np
 import pytest
 
-from stbphd_cli.dynamics.point_mass import draw_disturbance
+from stbphd_cli.dynamics.point_mass import disturbance_numpy, disturbance_series, draw_disturbance
 from stbphd_cli.pipeline import prepare, resolve
 from stbphd_cli.pipeline.truth import bodies, simulate
 from stbphd_cli.sim.meat import build_meat, cell_centres, cut_geometry, draw_fields, mass_and_volume
@@ -14,6 +14,20 @@ from stbphd_cli.units import GRAVITY
 def chunk(cfg, trials=(0,)):
     job = prepare(resolve(cfg))
     return job, bodies(job, np.array(trials))
+
+
+@pytest.mark.parametrize("B,n,J", [(64, 100, 3), (5, 400, 9), (2, 30, 0), (1, 12, 64)])
+def test_compiled_disturbance_is_numpys_bit_for_bit(B, n, J):
+    """The compiled F_d(t) (B, n, 3) equals numpy's formula (sines of the broadcast
+    arguments, np.einsum over the modes) exactly, for any number of modes: the golden runs
+    were made with numpy's."""
+    rng = np.random.default_rng(J)
+    amp = rng.normal(size=(B, J, 3)) * 5.0
+    freq, phase = rng.uniform(0.1, 600.0, (B, J)), rng.uniform(0, 2 * np.pi, (B, J))
+    t = np.arange(n) * 0.0125
+    np.testing.assert_array_equal(
+        disturbance_series(amp, freq, phase, t), disturbance_numpy(amp, freq, phase, t)
+    )
 
 
 def test_one_step_is_the_documented_force_law_and_exact_integration(make_cfg):

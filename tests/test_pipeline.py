@@ -128,15 +128,17 @@ def test_a_run_does_not_import_scipy_linalg_or_pandas_and_blas_still_works(tmp_p
     code = (
         "import sys; from stbphd_cli.cli import main; "
         f"main(['run', 'trials=3', 'progress=false', 'hydra.run.dir={tmp_path / 'r'}']); "
-        "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules, "
-        "'pandas' in sys.modules, 'pyarrow.compute' in sys.modules, "
-        "'numba.typed.typeddict' in sys.modules)"
+        "print('scipy.linalg' in sys.modules, 'pandas' in sys.modules, "
+        "'pyarrow.compute' in sys.modules, 'numba.typed.typeddict' in sys.modules); "
+        # the module whose import asks numba's ensure_blas (a kernel that calls one of its
+        # functions, np.searchsorted, loads it from the cache): still no scipy.linalg
+        "import numba.np.arraymath; print('scipy.linalg' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    # numba's target loaded; scipy.linalg, pandas, pyarrow.compute not, nor the registries
-    # a compilation needs (jit._load_own_kernel: the kernels came from the cache)
-    assert r.stdout.split()[-5:] == ["False", "True", "False", "False", "False"]
+    # scipy.linalg, pandas, pyarrow.compute not loaded, nor the registries a compilation
+    # needs (jit._load_own_kernel: the kernels came from the cache)
+    assert r.stdout.split()[-5:] == ["False", "False", "False", "False", "False"]
     assert "ospa_pct" in r.stderr and "filter=stb_phd" in r.stderr  # the summary printed
     assert {p.name for p in (tmp_path / "r").glob("*.parquet")} == {
         "trials.parquet",

@@ -85,10 +85,43 @@ def draw_disturbance(
 
 def disturbance_series(amp, freq, phase, t: np.ndarray) -> np.ndarray:
     """F_d(t) = sum_j A_j (sin(2 pi f_j t + phi_j) - sin phi_j) of B trials at the times t
-    (n,): amp (B, J, 3), freq, phase (B, J) -> (B, n, 3)."""
+    (n,): amp (B, J, 3), freq, phase (B, J) -> (B, n, 3). Compiled and run on threads
+    (_disturbance); the numbers of numpy's formula (disturbance_numpy, tested)."""
+    B, n = amp.shape[0], t.shape[0]
+    out = np.empty((B, n, 3))
+    f, ph = np.ascontiguousarray(freq, dtype=float), np.ascontiguousarray(phase, dtype=float)
+    on_threads(_disturbance, B, np.ascontiguousarray(amp, dtype=float), f, ph,
+               np.ascontiguousarray(t, dtype=float), out)  # fmt: skip
+    return out
+
+
+def disturbance_numpy(amp, freq, phase, t: np.ndarray) -> np.ndarray:
+    """disturbance_series as numpy writes it: the oracle of its tests."""
     s = np.sin(2 * np.pi * freq[:, None, :] * t[None, :, None] + phase[:, None, :])
     s -= np.sin(phase)[:, None, :]
     return np.einsum("bnj,bjd->bnd", s, amp)
+
+
+@njit(cache=True, nogil=True)
+def _disturbance(b0, b1, amp, freq, phase, t, out):
+    """disturbance_series of trials b0 .. b1 - 1, in numpy's order: the argument (2 pi f_j)
+    t + phi_j, the sine minus sin phi_j (the C library's sin, as numpy's), and the modes
+    summed in order from 0, as np.einsum adds them (a 15 ms numpy pass over (B, n, J)
+    temporaries for a chunk of 1,024 trials)."""
+    J = freq.shape[1]
+    w, s0, sj = np.empty(J), np.empty(J), np.empty(J)
+    for b in range(b0, b1):
+        for j in range(J):
+            w[j] = 2 * np.pi * freq[b, j]
+            s0[j] = np.sin(phase[b, j])
+        for q in range(t.shape[0]):
+            for j in range(J):
+                sj[j] = np.sin(w[j] * t[q] + phase[b, j]) - s0[j]
+            for d in range(3):
+                acc = 0.0
+                for j in range(J):
+                    acc += sj[j] * amp[b, j, d]
+                out[b, q, d] = acc
 
 
 @njit(cache=True, nogil=True)

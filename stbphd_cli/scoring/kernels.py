@@ -72,25 +72,33 @@ def _nearest(P, T, dP, dT):
     oT, oP = np.argsort(T[:, k]), np.argsort(P[:, k])
     Ts, Ps = T[oT], P[oP]  # both sets in that order (copies: the same numbers)
     near = np.full(m, np.inf)  # the true points' nearest so far, in Ts's order
-    for a in range(n):  # every pair it measures also bounds its true point's nearest
-        v, best = P[a, k], np.inf
-        pos = np.searchsorted(Ts[:, k], v)
+    # each set is searched in the other's order, so a point's place in the other set (where
+    # np.searchsorted would put it) is found by walking on from the last point's place,
+    # not by a bisection whose branches the processor cannot predict
+    pos = 0
+    for q in range(n):  # every pair it measures also bounds its true point's nearest
+        a = oP[q]
+        v, best = Ps[q, k], np.inf
+        while pos < m and Ts[pos, k] < v:
+            pos += 1
         for j in range(pos, m):
             if (Ts[j, k] - v) * SLACK > best:
                 break
-            d = _dist3(P, a, Ts, j)
+            d = _dist3(Ps, q, Ts, j)
             best = min(best, d)
             near[j] = min(near[j], d)
         for j in range(pos - 1, -1, -1):
             if (v - Ts[j, k]) * SLACK > best:
                 break
-            d = _dist3(P, a, Ts, j)
+            d = _dist3(Ps, q, Ts, j)
             best = min(best, d)
             near[j] = min(near[j], d)
         dP[a] = best
+    pos = 0
     for j in range(m):  # from that bound: few pairs left to measure
         v, best = Ts[j, k], near[j]
-        pos = np.searchsorted(Ps[:, k], v)
+        while pos < n and Ps[pos, k] < v:
+            pos += 1
         for q in range(pos, n):
             if (Ps[q, k] - v) * SLACK > best:
                 break

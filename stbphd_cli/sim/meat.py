@@ -457,32 +457,25 @@ def claw_jitter(spec: MeatParams, seed: int, trials) -> np.ndarray:
     return claw_angles(spec)[None] + float(spec.claw_jitter_deg) * z
 
 
-def assemble_cut(
+def assemble_cuts(
     spec: MeatParams,
     geo: CutGeometry,
-    field: DensityField,
-    offset: np.ndarray,
+    fields: list[DensityField],
+    offsets: np.ndarray,
     claws: np.ndarray,
-    shared: tuple | None = None,
-) -> MeatCut:
-    """The MeatCut from its draws and its body-local claw points (n, 3). shared: what the
-    trials of one geometry have in common (cut_constants), computed once for a chunk."""
-    mass, volume, cog0, nominal, surface = shared or cut_constants(spec, geo)
-    centre = cog0 - offset
-    return MeatCut(
-        mass,
-        volume,
-        geo.dims,
-        cog0,
-        offset,
-        claws + centre,
-        field,
-        float(spec.E),
-        float(spec.nu),
-        geo.shape,
-        nominal + centre,
-        surface,
-    )
+) -> list[MeatCut]:
+    """The MeatCuts of one geometry from their draws: density fields, CoG offsets (B, 3)
+    and body-local claw points (B, n, 3); what they share (cut_constants) computed once."""
+    mass, volume, cog0, nominal, surface = cut_constants(spec, geo)
+    centre = (cog0 - offsets)[:, None]  # (B, 1, 3): each cut's rows as its own sum
+    claws, nominal = claws + centre, nominal + centre
+    shared = dict(mass=mass, volume=volume, dims=geo.dims, cog0=cog0, E=float(spec.E),
+                  nu=float(spec.nu), shape=geo.shape, surface_offset0=surface)  # fmt: skip
+    per_cut = zip(offsets, claws, fields, nominal, strict=True)
+    return [
+        MeatCut(density_offset=o, claws=c, density=f, nominal_claws=n, **shared)
+        for o, c, f, n in per_cut
+    ]
 
 
 def cut_constants(spec: MeatParams, geo: CutGeometry) -> tuple:
@@ -501,20 +494,15 @@ def build_cuts(spec: MeatParams, seed: int, trials, grid: int = 11) -> list[Meat
         for t in trials:
             geo = cut_geometry(spec, seed, int(t), grid)
             f = draw_fields(spec, geo, seed, [t])
-            off = density_offsets(geo, f)[0]
             ang = claw_jitter(spec, seed, [t])[0]
             cl = claw_points(geo.shape, ang, float(spec.claw_height_frac))
-            out.append(assemble_cut(spec, geo, f[0], off, cl))
+            out += assemble_cuts(spec, geo, f, density_offsets(geo, f), cl[None])
         return out
     geo = cut_geometry(spec, seed, 0, grid)
     fields = draw_fields(spec, geo, seed, trials)
-    offsets = density_offsets(geo, fields)
     half = np.broadcast_to(geo.shape.half, (len(trials), 3))
     local = box_claw_points(half, claw_jitter(spec, seed, trials), float(spec.claw_height_frac))
-    shared = cut_constants(spec, geo)
-    return [
-        assemble_cut(spec, geo, fields[b], offsets[b], local[b], shared) for b in range(len(trials))
-    ]
+    return assemble_cuts(spec, geo, fields, density_offsets(geo, fields), local)
 
 
 def build_meat(spec: MeatParams, seed: int = 0, trial: int = 0, grid: int = 11) -> MeatCut:
