@@ -47,7 +47,10 @@ def wall(cmd: list[str], env: dict | None = None) -> float:
 
 
 def run_cmd(trials: int, out: str) -> list[str]:
-    return [*STBPHD, "run", f"trials={trials}", "progress=false", f"hydra.run.dir={out}"]
+    """`stbphd run trials=N` into a fresh directory under `out` (a run directory holds one
+    config, and a complete run there is not computed again)."""
+    d = tempfile.mkdtemp(dir=out)
+    return [*STBPHD, "run", f"trials={trials}", "progress=false", f"hydra.run.dir={d}"]
 
 
 def compose(*overrides: str):
@@ -106,7 +109,9 @@ def ratio(trials: int, repeats: int, out: str) -> None:
     """The --ratio table: end to end and the kernel alone, in turn, medians."""
     e2e, kern = [], []
     for _ in range(repeats):
-        e2e.append(trials * 100 / wall(run_cmd(trials, out)))
+        runs = tempfile.mkdtemp(dir=out)
+        e2e.append(trials * 100 / wall(run_cmd(trials, runs)))
+        shutil.rmtree(runs, ignore_errors=True)  # 28 bytes a trial-step
         kern.append(kernel_rate(min(trials, 10000)))
     med = statistics.median
     print(f"## End to end against the kernel alone (median of {repeats}, in turn)\n")
