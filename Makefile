@@ -16,9 +16,12 @@ run: $(STAMP)
 	$(BIN)/stbphd run $(ARGS)
 
 # The suite without the long end-to-end runs (marker `slow`: reproduce, launchers, kills,
-# the installed wheel), which `make test-slow` runs and CI runs after it.
+# the installed wheel), which `make test-slow` runs and CI runs after it; on TEST_JOBS
+# worker processes (pytest-xdist; its tests are independent: warm, 4.1 min on 2 here against
+# 9.2 on 1). `make test TEST_JOBS=1` runs it in this process.
+TEST_JOBS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -m "not slow" $(if $(filter-out 1,$(TEST_JOBS)),-n $(TEST_JOBS)) $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
