@@ -111,7 +111,7 @@ def ratio(trials: int, repeats: int, out: str) -> None:
     for _ in range(repeats):
         runs = tempfile.mkdtemp(dir=out)
         e2e.append(trials * 100 / wall(run_cmd(trials, runs)))
-        shutil.rmtree(runs, ignore_errors=True)  # 28 bytes a trial-step
+        shutil.rmtree(runs, ignore_errors=True)  # ~280 bytes a trial-step: 2.8 GB at 100,000 trials
         kern.append(kernel_rate(min(trials, 10000)))
     med = statistics.median
     print(f"## End to end against the kernel alone (median of {repeats}, in turn)\n")
