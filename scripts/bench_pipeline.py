@@ -11,7 +11,11 @@ processes, start-up and the first run's compilation. Prints Markdown tables (med
 - --cold: `stbphd run trials=1` with an empty numba cache minus the same run warm;
 - --ratio: end to end against the kernel alone (issue 24: within 2x), side by side: in turn,
   `stbphd run trials=N` as a fresh process and STB-PHD's chunk kernel alone over the same
-  number of trials (scripts/bench_kernels.py, its own fresh process), trial-steps/s of each.
+  number of trials (scripts/bench_kernels.py, its own fresh process), trial-steps/s of each;
+- --bounds: the same, with parts of the run made to cost nothing, one more each row (the step
+  table; then the scoring; then the normal draws at a uniform's cost): how near the kernel
+  alone the run could come without them. A measurement of what each part costs, never a
+  result: those runs' files and numbers are wrong (bench_pipeline.py --variant).
 Targets: 10,000 trials <= 2.5 s; each filter x 2,000 <= 6 s (SMC-PHD <= 30 s); Table 4 x 100
 <= 60 s; mismatch x 30 <= 120 s; import <= 0.3 s; first-run compilation <= 15 s.
 """
@@ -105,6 +109,68 @@ def kernel_rate(trials: int) -> float:
     return float(row.split("|")[5])
 
 
+# --bounds's rows: the parts made to cost nothing, cumulatively (_free)
+BOUNDS = ("", "steps", "steps,score", "steps,score,normals")
+
+
+def _free(parts: str) -> None:
+    """Make `parts` of a run cost (nearly) nothing, in this process, before it runs: "steps"
+    the step table (one column, the trial, a row a trial); "score" the scoring (the first
+    chunk scored, every later one given zeros of the same columns); "normals" the normal
+    draws (draws.normal), uniform draws scaled to unit variance instead (6.5 against 25 ns)."""
+    from stbphd_cli import draws, results
+
+    if "steps" in parts:
+        results.step_columns = lambda a, per_step: {"trial": a.trial}
+    if "score" in parts:
+        real, first = results.score, {}
+
+        def score(a, tau, mc, gc):
+            if not first:
+                first["summary"] = real(a, tau, mc, gc)[0]
+            return {k: np.zeros(a.size, v.dtype) for k, v in first["summary"].items()}, {}
+
+        results.score = score
+    if "normals" in parts:
+        uniform = draws.uniform
+        draws.normal = lambda seed, trials, name, shape=(): (
+            (uniform(seed, trials, name, shape) - 0.5) * np.sqrt(12.0)
+        )
+
+
+def variant(parts: str, trials: int, out: str) -> None:
+    """`stbphd run trials=N` in this process with `parts` free (_free)."""
+    from stbphd_cli import threads
+
+    threads.blas_starts_single()  # as cli.main does, before numpy's modules load
+    _free(parts)
+    from stbphd_cli.cli import main
+
+    main(["run", f"trials={trials}", "progress=false", f"hydra.run.dir={out}"])
+
+
+def bounds(trials: int, repeats: int, out: str) -> None:
+    """The --bounds table: each BOUNDS row and the kernel alone, in turn, medians."""
+    rates = {b: [] for b in BOUNDS}
+    kern = []
+    for _ in range(repeats):
+        for b in BOUNDS:
+            d = tempfile.mkdtemp(dir=out)
+            cmd = [sys.executable, __file__, "--variant", b or "none", "--trials", str(trials)]
+            rates[b].append(trials * 100 / wall([*cmd, "--out", d]))
+            shutil.rmtree(d, ignore_errors=True)
+        kern.append(kernel_rate(min(trials, 10000)))
+    med = statistics.median
+    k = med(kern)
+    print(f"## What the run would cost without its parts ({trials} trials, median of "
+          f"{repeats}, in turn; kernel alone {k / 1e6:.3f} M trial-steps/s)\n")  # fmt: skip
+    print("| parts that cost nothing | end to end trial-steps/s | ratio to the kernel alone |")
+    print("|---|---|---|")
+    for b in BOUNDS:
+        print(f"| {b.replace(',', ', ') or 'none (the run)'} | {med(rates[b]) / 1e6:.3f} M | "
+              f"{k / med(rates[b]):.2f}x |")  # fmt: skip
+
+
 def ratio(trials: int, repeats: int, out: str) -> None:
     """The --ratio table: end to end and the kernel alone, in turn, medians."""
     e2e, kern = [], []
@@ -130,13 +196,18 @@ def main() -> None:
     ap.add_argument("--parts", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="skip the sweeps and the filters")
     ap.add_argument("--ratio", action="store_true", help="only end to end vs the kernel alone")
+    ap.add_argument("--bounds", action="store_true", help="--ratio with parts made free")
+    ap.add_argument("--variant", help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.parts:
         return startup_parts()
+    if args.variant:
+        return variant("" if args.variant == "none" else args.variant, args.trials, args.out)
     out = tempfile.mkdtemp(prefix="bench_pipeline_")
-    if args.ratio:
+    if args.ratio or args.bounds:
         wall(run_cmd(1, out))  # a warm cache
-        ratio(args.trials, args.repeats, out)
+        (bounds if args.bounds else ratio)(args.trials, args.repeats, out)
         return shutil.rmtree(out, ignore_errors=True)
 
     wall(run_cmd(1, out))  # a warm cache for what follows
