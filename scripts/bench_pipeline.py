@@ -139,27 +139,36 @@ def _free(parts: str) -> None:
 
 
 def variant(parts: str, trials: int, out: str) -> None:
-    """`stbphd run trials=N` in this process with `parts` free (_free)."""
-    from stbphd_cli import threads
-
-    threads.blas_starts_single()  # as cli.main does, before numpy's modules load
+    """`stbphd run trials=N` in this process with `parts` free (_free). Its caller sets
+    OPENBLAS_NUM_THREADS as cli.main does (this script has loaded numpy already)."""
     _free(parts)
     from stbphd_cli.cli import main
 
     main(["run", f"trials={trials}", "progress=false", f"hydra.run.dir={out}"])
 
 
+def in_turn(trials: int, repeats: int, out: str, rows=("",)) -> tuple[dict, list]:
+    """Each row's end to end trial-steps/s and the kernel alone's, in turn, `repeats` times,
+    each a fresh process: row "" is `stbphd run` itself, any other `--variant` with those
+    parts free (BOUNDS)."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")}
+    rates, kern = {r: [] for r in rows}, []
+    for _ in range(repeats):
+        for r in rows:
+            d = tempfile.mkdtemp(dir=out)
+            cmd = run_cmd(trials, d)
+            if r:
+                cmd = [sys.executable, __file__, "--variant", r, "--trials", str(trials)]
+                cmd += ["--out", tempfile.mkdtemp(dir=d)]
+            rates[r].append(trials * 100 / wall(cmd, env))
+            shutil.rmtree(d, ignore_errors=True)  # ~280 bytes a trial-step: 2.8 GB at 100,000
+        kern.append(kernel_rate(min(trials, 10000)))
+    return rates, kern
+
+
 def bounds(trials: int, repeats: int, out: str) -> None:
     """The --bounds table: each BOUNDS row and the kernel alone, in turn, medians."""
-    rates = {b: [] for b in BOUNDS}
-    kern = []
-    for _ in range(repeats):
-        for b in BOUNDS:
-            d = tempfile.mkdtemp(dir=out)
-            cmd = [sys.executable, __file__, "--variant", b or "none", "--trials", str(trials)]
-            rates[b].append(trials * 100 / wall([*cmd, "--out", d]))
-            shutil.rmtree(d, ignore_errors=True)
-        kern.append(kernel_rate(min(trials, 10000)))
+    rates, kern = in_turn(trials, repeats, out, BOUNDS)
     med = statistics.median
     k = med(kern)
     print(f"## What the run would cost without its parts ({trials} trials, median of "
@@ -173,13 +182,8 @@ def bounds(trials: int, repeats: int, out: str) -> None:
 
 def ratio(trials: int, repeats: int, out: str) -> None:
     """The --ratio table: end to end and the kernel alone, in turn, medians."""
-    e2e, kern = [], []
-    for _ in range(repeats):
-        runs = tempfile.mkdtemp(dir=out)
-        e2e.append(trials * 100 / wall(run_cmd(trials, runs)))
-        shutil.rmtree(runs, ignore_errors=True)  # ~280 bytes a trial-step: 2.8 GB at 100,000 trials
-        kern.append(kernel_rate(min(trials, 10000)))
-    med = statistics.median
+    rates, kern = in_turn(trials, repeats, out)
+    e2e, med = rates[""], statistics.median
     print(f"## End to end against the kernel alone (median of {repeats}, in turn)\n")
     print("| trials | end to end trial-steps/s | kernel alone | ratio | target |")
     print("|---|---|---|---|---|")
@@ -203,7 +207,7 @@ def main() -> None:
     if args.parts:
         return startup_parts()
     if args.variant:
-        return variant("" if args.variant == "none" else args.variant, args.trials, args.out)
+        return variant(args.variant, args.trials, args.out)
     out = tempfile.mkdtemp(prefix="bench_pipeline_")
     if args.ratio or args.bounds:
         wall(run_cmd(1, out))  # a warm cache

@@ -130,8 +130,8 @@ def test_a_run_does_not_import_scipy_linalg_or_pandas_and_blas_still_works(tmp_p
         f"main(['run', 'trials=3', 'progress=false', 'hydra.run.dir={tmp_path / 'r'}']); "
         "print('scipy.linalg' in sys.modules, 'pandas' in sys.modules, "
         "'pyarrow.compute' in sys.modules, 'numba.typed.typeddict' in sys.modules); "
-        # the module whose import asks numba's ensure_blas (a kernel that calls one of its
-        # functions, np.searchsorted, loads it from the cache): still no scipy.linalg
+        # numba.np.arraymath, whose import asks numba's ensure_blas (a cached kernel that
+        # uses one of its functions loads it): still no scipy.linalg
         "import numba.np.arraymath; print('scipy.linalg' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
